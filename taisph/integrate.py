@@ -95,26 +95,26 @@ class LeapFrog:
         self.correct_body(dt)
 
 
-def make_fused_step(solver, integ, real, predict=True):
+def make_fused_step(solver, integ, real, predict=True, prologue=None):
     """One kernel for a whole step whose neighbour lists stay valid: predict, (summation
     density), EOS and walls, forces, correct and the statistics, the same arithmetic in the same
     order as the separate kernels (bit-identical), without a launch and a return to Python
     between them, in 3 (stored pair terms) or 4 loops over the particles instead of 8.
     ``predict=False``: the step after the predictor, for MPI ranks that exchange ghosts in
-    between. Returns ``fused_step(dt, ns, cutoff) -> stats vector``. (Here, not in
+    between. Returns ``fused_step(dt, ns, cutoff, out)``, which writes the statistics into the
+    host array ``out`` (``solver.stats_out``). ``prologue(rows, buf)``: a ``ti.func`` run first,
+    whose two host arrays the kernel takes after ``out`` (the MPI ranks unpack their ghosts
+    with it: one launch less a step). (Here, not in
     simulation.py: kernel annotations must not be postponed strings.)"""
-    from .scheme import N_STATS
-
     summation = solver.summation
     # With stored pair terms a row reads only them (and m_j, V_j) of its neighbours, never what
     # the corrector changes (x, v, rho, e, rad): the forces, the corrector and the statistics
     # of a particle share one loop. Evaluating pairs in the row (both sides, or rows that did
     # not fit: the caller runs the separate kernels then) reads v_j and rho_j: not merged.
     merged = solver.half_pairs
-    stats_type = ti.types.vector(N_STATS, real)
 
-    @ti.kernel
-    def fused_step(dt: float, ns: ti.i32, cutoff: float) -> stats_type:
+    @ti.func
+    def body(dt, ns, cutoff, out: ti.template()):
         # every loop of a Taichi kernel costs a pass and a barrier: what only reads and writes
         # particle i itself shares a loop (predict + EOS; forces + correct + statistics)
         if ti.static(predict or not summation):
@@ -153,6 +153,20 @@ def make_fused_step(solver, integ, real, predict=True):
                 integ.correct_one(i, dt)
                 solver.stats_one(i, acc)
             solver.chunk_store(c, acc)
-        return solver.chunk_reduce()
+        solver.write_stats(out, solver.chunk_reduce())
+
+    if prologue is None:
+        @ti.kernel
+        def fused_step(dt: float, ns: ti.i32, cutoff: float, out: solver.stats_array):
+            body(dt, ns, cutoff, out)
+    else:
+        rows_array = ti.types.ndarray(dtype=ti.i32, ndim=1)
+        buf_array = ti.types.ndarray(dtype=real, ndim=2)
+
+        @ti.kernel
+        def fused_step(dt: float, ns: ti.i32, cutoff: float, out: solver.stats_array,
+                       rows: rows_array, buf: buf_array):
+            prologue(rows, buf)
+            body(dt, ns, cutoff, out)
 
     return fused_step

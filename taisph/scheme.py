@@ -110,11 +110,14 @@ class WCSPH:
         if self.half_pairs:
             self.search.request_pairs(width, real)
         self.stats_host = None
-        stats_type = ti.types.vector(N_STATS, real)
+        # the reduced statistics come back through a host array the kernel writes: a kernel's
+        # vector return costs ~40 us more a launch (benchmarks/taichi_loop_overhead.py)
+        self.stats_out = np.zeros(N_STATS, np.float32 if real == ti.f32 else np.float64)
+        self.stats_array = ti.types.ndarray(dtype=real, ndim=1)
 
         @ti.kernel
-        def _reduce() -> stats_type:
-            return self._reduce_all()
+        def _reduce(out: self.stats_array):
+            self.write_stats(out, self._reduce_all())
 
         self._reduce = _reduce
 
@@ -547,6 +550,12 @@ class WCSPH:
         return out
 
     @ti.func
+    def write_stats(self, out: ti.template(), vec):
+        """The reduced vector into the host array ``out`` (:attr:`stats_out`)."""
+        for k in ti.static(range(N_STATS)):
+            out[k] = vec[k]
+
+    @ti.func
     def _reduce_all(self):
         # per chunk of particles in parallel, then across the chunks
         if ti.static(runtime.serial_loops()):
@@ -563,10 +572,12 @@ class WCSPH:
         and then across chunks in a fixed order on the device (no atomics: deterministic and free
         of contention; one small vector comes back, not the chunk table). Non-finite values are
         counted and the lowest such id kept; fluid particles outside the domain on a closed axis
-        are counted. ``vec``: the device's vector when a fused step already reduced it. Returns
+        are counted. ``vec``: the host array (:attr:`stats_out`) a fused step already wrote. Returns
         and stores the vector ``self.stats_host`` indexed by the S_* constants."""
-        vec = self._reduce() if vec is None else vec
-        out = vec.to_numpy().astype(np.float64)  # exact: real -> f64
+        if vec is None:
+            self._reduce(self.stats_out)
+            vec = self.stats_out
+        out = np.asarray(vec).astype(np.float64)  # exact: real -> f64
         out[S_BAD_INDEX] = float(BIG_ID)
         if out[S_BAD] > 0:
             out[S_BAD_INDEX] = float(self.chunk_bad_id.to_numpy().min())

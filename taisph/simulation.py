@@ -421,11 +421,11 @@ class Simulation:
         self.neighbors.moved(leapfrog_drift(h, self.stats))
         if self._fuse and fusable(self.neighbors, self.max_support, self.params,
                                   self.step_count + 1):
-            vec = self._fused_step(h, self.neighbors.search_range(self.max_support),
-                                   self.max_support)
+            self._fused_step(h, self.neighbors.search_range(self.max_support),
+                             self.max_support, self.solver.stats_out)
             self.step_count += 1
             self.t += h
-            self._update_dt(vec)
+            self._update_dt(self.solver.stats_out)
             return
         self.integrator.predict(h)
         self.evaluate()

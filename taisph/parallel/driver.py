@@ -74,6 +74,12 @@ from . import layouts as L
 from .decomposition import Slabs, check_ranks, choose_axis
 
 VOID_ID = 2**31 - 1
+# the balance's cost of a particle besides its list entries (predict, EOS, corrector, statistics,
+# the cell sort), in units of a typical fluid row
+ROW_BASE = 0.1
+# an entry of a wall particle's row is a fluid-wall pair: evaluated in full in the fluid row
+# (stored fluid pairs are shared by two rows) and summed again by the wall pass
+WALL_ROW_WEIGHT = 3.0
 _MAX_STATS = (S_VMAX, S_AMAX, S_HMAX, S_RHO_MAX, S_BAD)
 _MIN_STATS = (S_ACOUSTIC, S_HMIN, S_RHO_MIN, S_BAD_INDEX)
 
@@ -97,8 +103,10 @@ class _Local:
         self.tree = fb.finalize()
         self.integrator = LeapFrog(self.solver)
         self.permute = st.make_permute_kernel(self.cells.order)
-        self.fused_rest = make_fused_step(self.solver, self.integrator, real, predict=False)
         self._make_kernels(ghost_msg, real)
+        # after the exchange: unpack the ghosts, then the rest of the step, in one kernel
+        self.fused_rest = make_fused_step(self.solver, self.integrator, real, predict=False,
+                                          prologue=self.unpack_body)
 
     def _make_kernels(self, msg, real):
         st, where, cap = self.state, self.where, self.cap
@@ -118,33 +126,57 @@ class _Local:
                 if t >= 0:
                     where[t] = i
 
-        @ti.kernel
-        def pack(tags: ti.types.ndarray(dtype=ti.i32, ndim=1), buf: ti.types.ndarray(dtype=real, ndim=2)):
+        @ti.func
+        def pack_body(tags: ti.template(), buf: ti.template()):
+            """Row k of ``buf`` = the message of the particle tagged ``tags[k]`` (< 0: a spare
+            row, left alone)."""
             if ti.static(runtime.serial_loops()):
                 ti.loop_config(serialize=True)
             for k in range(tags.shape[0]):
-                s = where[tags[k]]
-                for q in ti.static(range(nf)):
-                    if ti.static(vec[q]):
-                        for c in ti.static(range(widths[q])):
-                            buf[k, offs[q] + c] = flds[q][s][c]
-                    else:
-                        buf[k, offs[q]] = flds[q][s]
+                if tags[k] >= 0:
+                    s = where[tags[k]]
+                    for q in ti.static(range(nf)):
+                        if ti.static(vec[q]):
+                            for c in ti.static(range(widths[q])):
+                                buf[k, offs[q] + c] = flds[q][s][c]
+                        else:
+                            buf[k, offs[q]] = flds[q][s]
+
+        @ti.func
+        def unpack_body(tags: ti.template(), buf: ti.template()):
+            """The inverse of :func:`pack_body`."""
+            if ti.static(runtime.serial_loops()):
+                ti.loop_config(serialize=True)
+            for k in range(tags.shape[0]):
+                if tags[k] >= 0:
+                    s = where[tags[k]]
+                    for q in ti.static(range(nf)):
+                        if ti.static(vec[q]):
+                            for c in ti.static(range(widths[q])):
+                                flds[q][s][c] = buf[k, offs[q] + c]
+                        else:
+                            flds[q][s] = buf[k, offs[q]]
+
+        rows_array = ti.types.ndarray(dtype=ti.i32, ndim=1)
+        buf_array = ti.types.ndarray(dtype=real, ndim=2)
+        integ = self.integrator
 
         @ti.kernel
-        def unpack(tags: ti.types.ndarray(dtype=ti.i32, ndim=1), buf: ti.types.ndarray(dtype=real, ndim=2)):
-            if ti.static(runtime.serial_loops()):
-                ti.loop_config(serialize=True)
-            for k in range(tags.shape[0]):
-                s = where[tags[k]]
-                for q in ti.static(range(nf)):
-                    if ti.static(vec[q]):
-                        for c in ti.static(range(widths[q])):
-                            flds[q][s][c] = buf[k, offs[q] + c]
-                    else:
-                        flds[q][s] = buf[k, offs[q]]
+        def pack(tags: rows_array, buf: buf_array):
+            pack_body(tags, buf)
+
+        @ti.kernel
+        def unpack(tags: rows_array, buf: buf_array):
+            unpack_body(tags, buf)
+
+        @ti.kernel
+        def predict_pack(dt: float, tags: rows_array, buf: buf_array):
+            """The predictor, then the forward message of every neighbour, in one launch."""
+            integ.predict_body(dt)
+            pack_body(tags, buf)
 
         self.update_where, self.pack, self.unpack = update_where, pack, unpack
+        self.predict_pack, self.unpack_body = predict_pack, unpack_body
 
     def destroy(self):
         if self.tree is not None:
@@ -167,8 +199,9 @@ class DistributedSimulation:
 
     ``DistributedSimulation(scene, arch, precision, comm=None, axis=None, skin=0.3)``: every rank
     builds the same scene; ``axis`` (default: the longest axis of the particles' bounding box) is
-    cut into ``comm.size`` slabs balanced on the particle count, a wall particle weighing
-    ``wall_weight`` of a fluid one; ``skin`` is the re-decomposition margin as a fraction of the
+    cut into ``comm.size`` slabs balanced on the work: first on the particle count, a wall
+    particle weighing ``wall_weight`` of a fluid one, then (right after the first evaluation,
+    and at every re-decomposition) on each particle's neighbour-list entries; ``skin`` is the re-decomposition margin as a fraction of the
     kernel support; ``capacity_factor`` the local slots per particle held at a rebuild;
     ``half_pairs`` as in Simulation (ghost rows hold the pairs they share with owned particles,
     so ranks and one process still agree bit for bit). ``step``/``run`` are collective;
@@ -277,6 +310,10 @@ class DistributedSimulation:
             self._forward()
             self.evaluate()
             self._update_dt()
+            if self.size > 1:  # the cuts again, weighed by the lists' rows now that they exist
+                self._rebuild()
+                self._forward()
+                self.evaluate()  # the same rates again (and p, which does not migrate)
         else:
             # the cuts balance the checkpoint's positions; the particles go to their owners
             # (a migration); the rates a, drho, de come with them, so no evaluation here: the
@@ -325,12 +362,23 @@ class DistributedSimulation:
         return owned
 
     # ------------------------------------------------------------------ decomposition
-    def _cost(self, kind) -> np.ndarray:
-        """Balancing weight per particle: 1 for fluid, ``wall_weight`` for a wall particle (it
-        only takes part in the wall pass, the cell sort and the exchange; measured on the 2-D dam
-        break, benchmarks/mpi/profile_phases.py: about 0.35 us per wall against 0.70 us per
-        fluid particle and step)."""
-        return np.where(np.asarray(kind) == FLUID, 1.0, self.wall_weight)
+    def _cost(self, kind, rows=None) -> np.ndarray:
+        """Balancing weight per particle. With ``rows`` (each particle's neighbour-list entries,
+        -1 for a row that did not fit): ROW_BASE + its entries (a wall row's x WALL_ROW_WEIGHT),
+        in units of a fluid particle's typical row; the pair passes are most of a step and go
+        as the entries, and a wall particle far from the fluid has none. Before any list is built: 1 for fluid,
+        ``wall_weight`` for a wall particle (measured on the 2-D dam break,
+        benchmarks/mpi/profile_phases.py: about 0.35 us per wall against 0.70 us per fluid
+        particle and step, walls near the fluid and far from it together)."""
+        kind = np.asarray(kind)
+        if rows is None:
+            return np.where(kind == FLUID, 1.0, self.wall_weight)
+        rows = np.asarray(rows, np.float64)
+        fluid = (kind == FLUID) & (rows >= 0)
+        typical = float(rows[fluid].mean()) if fluid.any() else 1.0
+        rows = np.where(rows < 0, 2.0 * typical, rows)  # a spilled row is a long one
+        rows = np.where(kind == FLUID, rows, WALL_ROW_WEIGHT * rows)
+        return (ROW_BASE * typical + rows) / ((1.0 + ROW_BASE) * typical)
 
     def _ghost_width(self) -> float:
         return self.passes * self.max_support + self.skin
@@ -353,11 +401,17 @@ class DistributedSimulation:
                             self.list_skin * self._initial_max_support, self.half_pairs)
 
     def _pull_owned(self) -> dict:
+        """The owned particles' migration message; and "_rows", their neighbour-list entries,
+        while the lists are built."""
         st = self.local.state
         names = [n for n, _ in self.migration_msg]
         raw = st.to_numpy(names + ["ghost"])
         mine = (raw["kind"] != VOID) & (raw["ghost"] == 0)
-        return {n: raw[n][mine] for n in names}
+        out = {n: raw[n][mine] for n in names}
+        nl = self.local.neighbors
+        if not nl.stale:
+            out["_rows"] = nl.count.to_numpy()[mine]
+        return out
 
     def _exchange_objects(self, outgoing: dict) -> dict:
         """Send ``outgoing[dest]`` to each neighbour, receive from each: {source: object}."""
@@ -372,11 +426,15 @@ class DistributedSimulation:
         t0 = time.perf_counter()
         if owned is None:
             owned = self._pull_owned()
+        rows = owned.pop("_rows", None)
+        # every rank weighs by list rows, or none does
+        by_rows = self.comm.allreduce(rows is not None, op=_mpi_op("LAND"))
         ax = self.axis
         sl = self.slabs
         sl.ghost_width = self._ghost_width()
         if not first:
-            hist = sl.histogram(owned["x"][:, ax], self._cost(owned["kind"]))
+            hist = sl.histogram(owned["x"][:, ax],
+                                self._cost(owned["kind"], rows if by_rows else None))
             total = np.empty_like(hist)
             self.comm.Allreduce(hist, total)
             sl.balance(total)
@@ -438,12 +496,17 @@ class DistributedSimulation:
         self.n_owned, self.n_ghost = n_own, n_local - n_own
         self._disp = 0.0
         self._width_at_rebuild = sl.ghost_width
-        self._buffers = {
-            "send": {dd: np.empty((len(i), L.values_per_particle(self.ghost_msg)), self._real_np)
-                     for dd, i in self._send.items()},
-            "recv": {ss: np.empty((len(i), L.values_per_particle(self.ghost_msg)), self._real_np)
-                     for ss, i in self._recv.items()},
-        }
+        # every neighbour's rows in one array (and one spare row, tag -1: never empty), so that
+        # one kernel packs them all; each neighbour's message is a contiguous view of it
+        width = L.values_per_particle(self.ghost_msg)
+        self._buffers, self._rows = {}, {}
+        for way, rows in (("send", self._send), ("recv", self._recv)):
+            tags = np.concatenate([np.asarray(i, np.int32) for i in rows.values()]
+                                  + [np.full(1, -1, np.int32)])
+            full = np.empty((len(tags), width), self._real_np)
+            bounds = np.cumsum([0] + [len(i) for i in rows.values()])
+            self._rows[way] = (tags, full)
+            self._buffers[way] = {r: full[bounds[q]:bounds[q + 1]] for q, r in enumerate(rows)}
         self.rebuilds += 1
         self.local.neighbors.stale = True  # the state was re-loaded
         self.exchange_seconds += time.perf_counter() - t0
@@ -453,19 +516,26 @@ class DistributedSimulation:
         if self.size == 1:
             return
         t0 = time.perf_counter()
-        loc, bufs = self.local, self._buffers
+        self.local.pack(*self._rows["send"])
+        self.exchange_seconds += time.perf_counter() - t0
+        self._send_packed()
+        t0 = time.perf_counter()
+        self.local.unpack(*self._rows["recv"])
+        self.exchange_seconds += time.perf_counter() - t0
+
+    def _send_packed(self):
+        """Each neighbour's packed rows out, and theirs in (the views of ``_buffers``)."""
+        if self.size == 1:
+            return
+        t0 = time.perf_counter()
+        bufs = self._buffers
         reqs = []
         for s, buf in bufs["recv"].items():
             reqs.append(self.comm.Irecv(buf, source=s, tag=12))
         for d, buf in bufs["send"].items():
-            if len(buf):
-                loc.pack(self._send[d], buf)
             reqs.append(self.comm.Isend(buf, dest=d, tag=12))
             self.bytes_sent += buf.nbytes
         _waitall(reqs)
-        for s, buf in bufs["recv"].items():
-            if len(buf):
-                loc.unpack(self._recv[s], buf)
         self.exchange_seconds += time.perf_counter() - t0
 
     # ------------------------------------------------------------------ stepping
@@ -533,18 +603,21 @@ class DistributedSimulation:
         self._disp += drift
         loc = self.local
         loc.neighbors.moved(drift)
-        loc.integrator.predict(h)
-        self._forward()
         if fusable(loc.neighbors, self.max_support, self.params, self.step_count + 1):
-            # the rest of the step in one kernel (as Simulation's fused step, after the
-            # exchange): bit-identical to the kernels below
-            vec = loc.fused_rest(h, loc.neighbors.search_range(self.max_support),
-                                 self.max_support)
+            # two kernels (as Simulation's fused step, with the exchange in between): predict
+            # and pack; unpack and the rest. Bit-identical to the kernels below.
+            loc.predict_pack(h, *self._rows["send"])
+            self._send_packed()
+            out = loc.solver.stats_out
+            loc.fused_rest(h, loc.neighbors.search_range(self.max_support), self.max_support,
+                           out, *self._rows["recv"])
             self.step_count += 1
             self.t += h
-            self._update_dt(vec)
+            self._update_dt(out)
             self._step_times.append(time.perf_counter() - t0)
             return h
+        loc.integrator.predict(h)
+        self._forward()
         self.evaluate()
         loc.integrator.correct(h)
         self.step_count += 1
@@ -719,6 +792,11 @@ class DistributedSimulation:
         return (f"DistributedSimulation({self.scene.name!r}, rank {self.rank}/{self.size}, "
                 f"n={self.n}, owned={self.n_owned}, ghosts={self.n_ghost}, t={self.t:.4g}, "
                 f"step={self.step_count})")
+
+
+def _mpi_op(name):
+    from mpi4py import MPI
+    return getattr(MPI, name)
 
 
 def _shared_type():
