@@ -136,7 +136,8 @@ def make_fused_step(solver, integ, real, predict=True, prologue=None):
                 ti.loop_config(serialize=True)
             for i in range(solver.n):
                 solver.wall_one(i, ns, cutoff)
-                solver.store_one(i, cutoff)
+                solver.store_one(i, cutoff)  # (nothing when the pairs are stored in lanes)
+            solver.store_lanes_body(cutoff)
         else:
             solver.walls_body(ns, cutoff)
             if ti.static(runtime.serial_loops()):

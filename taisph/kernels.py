@@ -80,6 +80,19 @@ class CubicSpline:
             g = (f * self.sigma * _ipow(inv_h, self.dim + 2)) * x_ij
         return g
 
+    @ti.func
+    def grad_w_lanes(self, xs: ti.template(), r, h):
+        """:meth:`grad_w` for a vector of pairs at once (``xs``: x_ij component by component,
+        ``r`` and ``h`` lane vectors), its branches as selects: bit for bit the same values, and
+        code LLVM packs into SIMD instructions."""
+        inv_h = 1.0 / h
+        q = r * inv_h
+        t = 2.0 - q
+        f = ti.select(q < 1.0, -3.0 + 2.25 * q, ti.select(q < 2.0, -0.75 * t * t / q, 0.0 * q))
+        c = f * self.sigma * _ipow(inv_h, self.dim + 2)
+        ok = r > 1e-12 * h
+        return [ti.select(ok, c * xs[k], 0.0) for k in ti.static(range(self.dim))]
+
 
 @ti.data_oriented
 class WendlandC2:
@@ -140,6 +153,20 @@ class WendlandC2:
             else:
                 f = -5.0 * t * t * t
         return (f * self.sigma * _ipow(inv_h, self.dim + 2)) * x_ij
+
+    @ti.func
+    def grad_w_lanes(self, xs: ti.template(), r, h):
+        """:meth:`grad_w` for a vector of pairs at once (see CubicSpline.grad_w_lanes)."""
+        inv_h = 1.0 / h
+        q = r * inv_h
+        t = 1.0 - 0.5 * q
+        f = 0.0 * q
+        if ti.static(self.dim == 1):
+            f = ti.select(q < 2.0, -3.0 * t * t, 0.0 * q)
+        else:
+            f = ti.select(q < 2.0, -5.0 * t * t * t, 0.0 * q)
+        c = f * self.sigma * _ipow(inv_h, self.dim + 2)
+        return [c * xs[k] for k in ti.static(range(self.dim))]
 
 
 KERNELS = {"cubic": CubicSpline, "wendland": WendlandC2}

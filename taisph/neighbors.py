@@ -290,6 +290,7 @@ class VerletList:
     def __init__(self, fb: ti.FieldsBuilder, cells: CellList, kind, n: int, fluid_kind: int,
                  wall_kind: int, skin_length: float = 0.0):
         self.cells, self.kind, self.n = cells, kind, n
+        self.fb = fb  # request_pairs places its row fields here
         self.skin_length = float(skin_length)
         self.stale = True  # rebuild before the next pass
         self.spills = 0  # rows of the last build that did not fit (they use the cell search)
@@ -312,13 +313,25 @@ class VerletList:
         self.rev = None
         self.pair = None
 
-    def request_pairs(self, width: int, dtype) -> None:
-        """Ask for pair storage: ``width`` values of ``dtype`` per list entry plus the link
-        ``rev`` of each entry to its partner's entry, for schemes that evaluate each fluid pair
-        once (:meth:`link`). Before the first :meth:`build`."""
+    def request_pairs(self, width: int, dtype, lanes: int = 0) -> None:
+        """Ask for pair storage, for schemes that evaluate each fluid pair once (:meth:`link`):
+        the link ``rev`` of each entry to its pair's slot, ``width`` values of ``dtype`` per
+        slot (``pair_c[k]``, one array per value), and the flat list of the pairs the rows
+        hold (``own_i``, ``own_q``: row and entry of slot p; ``n_own`` of them, slots 1 ..
+        n_own; slot 0 holds zero terms), for a pass over pairs rather than rows, ``lanes`` at
+        a time (the slots run on to a whole number of lanes). Before the first :meth:`build`."""
         if self.nbr is not None:
             raise RuntimeError("request_pairs after the lists were allocated")
         self.pair_width, self.pair_dtype = int(width), dtype
+        self.pair_pad = max(int(lanes), 1) + 1
+        self.own_count = ti.field(ti.i32)
+        self.own_base = ti.field(ti.i32)
+        self.own_block_sum = ti.field(ti.i32)
+        self.n_own = ti.field(ti.i32)
+        self.fb.place(self.n_own)
+        self.fb.dense(ti.i, self.n).place(self.own_count)
+        self.fb.dense(ti.i, self.n + 1).place(self.own_base)
+        self.fb.dense(ti.i, self.n_blocks + 1).place(self.own_block_sum)
 
     def allocate(self, capacity: int) -> None:
         """Place the neighbour array (its own SNode tree); before any list kernel is compiled."""
@@ -328,17 +341,36 @@ class VerletList:
         fb.dense(ti.i, self.capacity).place(self.nbr)
         if self.pair_width:
             self.rev = ti.field(ti.i32)
-            self.pair = ti.Vector.field(self.pair_width, self.pair_dtype)
             self.own_start = ti.field(ti.i32)  # row i's entry of i itself: the stored pairs follow
             fb.dense(ti.i, self.capacity).place(self.rev)
-            fb.dense(ti.i, self.capacity).place(self.pair)
             fb.dense(ti.i, self.n).place(self.own_start)
+            # one array per value: a pass over the slots in lanes writes each contiguously
+            # (what lets LLVM pack it into SIMD instructions)
+            self.pair_c = [ti.field(self.pair_dtype) for _ in range(self.pair_width)]
+            for f in self.pair_c:  # (one place() of several fields would interleave them)
+                fb.dense(ti.i, self.capacity + self.pair_pad).place(f)
+            self.own_i = ti.field(ti.i32)
+            self.own_q = ti.field(ti.i32)
+            fb.dense(ti.i, self.capacity + self.pair_pad).place(self.own_i, self.own_q)
         self._tree = fb.finalize()
 
     def bytes_per_entry(self) -> int:
-        """Bytes of list storage per allocated entry (index, link and pair terms)."""
+        """Bytes of list storage per allocated entry (index, link, pair terms, pair list)."""
         real = 8 if self.pair_dtype == ti.f64 else 4
-        return 4 + (4 + self.pair_width * real if self.pair_width else 0)
+        return 4 + (12 + self.pair_width * real if self.pair_width else 0)
+
+    @ti.func
+    def pair_terms(self, p):
+        """The stored terms of slot p (a vector of ``pair_width``)."""
+        t = ti.Vector.zero(self.pair_dtype, self.pair_width)
+        for k in ti.static(range(self.pair_width)):
+            t[k] = self.pair_c[k][p]
+        return t
+
+    @ti.func
+    def store_pair(self, p, t):
+        for k in ti.static(range(self.pair_width)):
+            self.pair_c[k][p] = t[k]
 
     def destroy(self) -> None:
         if self._tree is not None:
@@ -399,12 +431,13 @@ class VerletList:
     @ti.kernel
     def link(self):
         """Links each entry of a fluid row to the pair's slot (``rev``), for a pass that stores
-        the terms of a fluid pair once, in the row of the particle with the lower id:
-        ``rev[q] = q`` where row i stores the pair itself (j = i or j's id above i's),
-        ``-(p + 2)`` where row j's entry p holds it (j's id below i's: the terms are read back
-        with their antisymmetric parts negated), ``-1`` where row i evaluates the pair when it
-        sums (j a wall: the storing pass then reads no wall, so it may run beside the wall pass;
-        or j's row did not fit). Row j holds i: both are fluid and the cutoff is one for all."""
+        the terms of a fluid pair once, for the row of the particle with the lower id:
+        ``rev[q] = p > 0`` where row i holds the pair itself (j's id above i's; slot p, listed
+        in ``own_i``/``own_q``), ``0`` for j = i (slot 0: zero terms), ``-(p + 2)`` where row j
+        holds it in slot p (j's id below i's: the terms are read back with their antisymmetric
+        parts negated), ``-1`` where row i evaluates the pair when it sums (j a wall: the
+        storing pass then reads no wall, so it may run beside the wall pass; or j's row did
+        not fit). Row j holds i: both are fluid and the cutoff is one for all."""
         if ti.static(runtime.serial_loops()):
             ti.loop_config(serialize=True)
         for i in range(self.n):
@@ -434,6 +467,42 @@ class VerletList:
                                     hi = mid
                             code = -(lo + 2)
                     self.rev[q] = code
+            self.own_count[i] = 0
+            if k > 0 and self.kind[i] == self.fluid_kind:
+                c = 0
+                for q in range(self.start[i], self.start[i] + k):
+                    if self.rev[q] == q and self.nbr[q] != i:
+                        c += 1
+                self.own_count[i] = c
+        # the slots: the pairs row by row from slot 1, each entry's code now naming its slot
+        exclusive_scan(self.own_count, self.own_base, self.own_block_sum, self.n, self.n_blocks)
+        if ti.static(runtime.serial_loops()):
+            ti.loop_config(serialize=True)
+        for i in range(self.n):
+            k = self.count[i]
+            if k > 0 and self.kind[i] == self.fluid_kind:
+                p = 1 + self.own_base[i]
+                for q in range(self.start[i], self.start[i] + k):
+                    if self.rev[q] == q:
+                        if self.nbr[q] == i:
+                            self.rev[q] = 0  # slot 0: zero terms
+                        else:
+                            self.own_i[p] = i
+                            self.own_q[p] = q
+                            self.rev[q] = p
+                            p += 1
+        if ti.static(runtime.serial_loops()):
+            ti.loop_config(serialize=True)
+        for i in range(self.n):
+            k = self.count[i]
+            if k > 0 and self.kind[i] == self.fluid_kind:
+                for q in range(self.start[i], self.start[i] + k):
+                    code = self.rev[q]
+                    if code < -1:  # the partner's entry -> the slot it now names
+                        self.rev[q] = -(self.rev[-code - 2] + 2)
+        self.n_own[None] = self.own_base[self.n]
+        for k in ti.static(range(self.pair_width)):
+            self.pair_c[k][0] = 0.0
 
     def build(self, support: float) -> int:
         """Rebuild every row for ``support`` + the skin over the cells as last built (the state
@@ -495,22 +564,23 @@ class VerletList:
 
     @ti.func
     def for_each_own_pair(self, i, cutoff, task: ti.template(), acc: ti.template()):
-        """Call ``task(i, j, x_ij, r, q, acc)`` for each entry q of row i that holds its own pair
-        (``rev[q] = q``) with r < cutoff, and zero the pair terms of those beyond it."""
+        """Call ``task(i, j, x_ij, r, p, acc)`` for each entry of row i that holds its own pair
+        (slot ``p = rev[q] > 0``) with r < cutoff, and zero the pair terms of those beyond it."""
         k = self.count[i]
         if k >= 0:
             xi = self.x[i]
             cut2 = cutoff * cutoff
             # the row is in id order: lower ids, i itself, higher ids (walls anywhere, rev -1)
             for q in range(self.own_start[i], self.start[i] + k):
-                if self.rev[q] >= 0:
+                p = self.rev[q]
+                if p > 0:
                     j = self.nbr[q]
                     x_ij = self.cells.displacement(xi, self.x[j])
                     r2 = x_ij.dot(x_ij)
                     if r2 < cut2:
-                        task(i, j, x_ij, ti.sqrt(r2), q, acc)
+                        task(i, j, x_ij, ti.sqrt(r2), p, acc)
                     else:
-                        self.pair[q] = ti.Vector.zero(self.pair_dtype, self.pair_width)
+                        self.store_pair(p, ti.Vector.zero(self.pair_dtype, self.pair_width))
 
     @ti.func
     def for_each_pair_term(self, i, ns, cutoff, gather: ti.template(), evaluate: ti.template(),
@@ -528,9 +598,9 @@ class VerletList:
                 j = self.nbr[q]
                 code = self.rev[q]
                 if code >= 0:
-                    gather(i, j, self.pair[code], 1.0, acc)
+                    gather(i, j, self.pair_terms(code), 1.0, acc)
                 elif code < -1:
-                    gather(i, j, self.pair[-code - 2], -1.0, acc)
+                    gather(i, j, self.pair_terms(-code - 2), -1.0, acc)
                 else:
                     self._evaluate(i, xi, j, cut2, evaluate, acc)
         else:

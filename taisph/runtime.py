@@ -115,3 +115,22 @@ def generation() -> int:
 def actual_arch() -> str | None:
     """The backend Taichi really runs on ('x64', 'cuda', ...), or None before any run."""
     return _current["actual_arch"]
+
+
+def pair_lanes(real=None) -> int:
+    """How many pairs the storing pass evaluates at once (WCSPH._store_lanes): on the CPU 256
+    bits of them, 8 in f32 and 4 in f64 (SIMD), 1 on a GPU (a thread a pair);
+    ``TAISPH_LANES`` overrides it (0: row by row, the scalar pass)."""
+    env = os.environ.get("TAISPH_LANES")
+    if env is not None:
+        try:
+            lanes = int(env)
+        except ValueError:
+            lanes = -1
+        if lanes < 0 or lanes > 64:
+            raise bad("TAISPH_LANES", env, "an integer from 0 (row by row) to 64")
+        return lanes
+    if _current.get("actual_arch") not in ("x64", "arm64"):
+        return 1
+    return 4 if real == ti.f64 else 8
+

@@ -35,6 +35,16 @@ N_CHUNKS = 256  # particle chunks of the stats reduction
 BIG_ID = 2147483647
 
 
+@ti.func
+def _ldot(a: ti.template(), b: ti.template()):
+    """a . b for vectors given component by component (lists of lane vectors), summed in the
+    order of ``ti.Vector.dot``."""
+    s = a[0] * b[0]
+    for k in ti.static(range(1, len(a))):
+        s = s + a[k] * b[k]
+    return s
+
+
 @ti.data_oriented
 class WCSPH:
     """Right-hand side and time-step rule of weakly-compressible SPH over a ParticleState."""
@@ -107,8 +117,11 @@ class WCSPH:
                 self.slot_kvv, width = width, width + 1
         self.pair_width = width
         self.half_pairs = bool(half_pairs) and hasattr(self.search, "request_pairs")
+        # the storing pass evaluates the pairs ``lanes`` at a time (0: row by row)
+        self.lanes = runtime.pair_lanes(real) if self.half_pairs else 0
         if self.half_pairs:
-            self.search.request_pairs(width, real)
+            self.search.request_pairs(width, real, self.lanes)
+        self.lane_type = ti.types.vector(max(self.lanes, 1), real)
         self.stats_host = None
         # the reduced statistics come back through a host array the kernel writes: a kernel's
         # vector return costs ~40 us more a launch (benchmarks/taichi_loop_overhead.py)
@@ -372,6 +385,91 @@ class WCSPH:
         return out
 
     @ti.func
+    def _store_lanes(self, blk, cutoff):
+        """Slots ``1 + lanes * blk`` .. of the lists' pairs (:meth:`VerletList.link`):
+        :meth:`_pair_terms` for ``lanes`` pairs at once, written lane by lane with selects for
+        its branches, so that LLVM packs it into SIMD instructions (4x the pairs per second of
+        the row-by-row pass, benchmarks/profile_step.py). The same operations in the same
+        order: bit for bit the row-by-row values (tests/test_neighbors.py)."""
+        L = ti.static(self.lanes)
+        dim = ti.static(self.dim)
+        n_own = self.search.n_own[None]
+        xs = [self.lane_type(0.0) for _ in ti.static(range(dim))]
+        vs = [self.lane_type(0.0) for _ in ti.static(range(dim))]
+        rho_i, rho_j, P_i, P_j, h_ij = self.lane_type(0.0), self.lane_type(0.0), self.lane_type(0.0), self.lane_type(0.0), self.lane_type(0.0)
+        c_i, c_j = self.lane_type(0.0), self.lane_type(0.0)
+        for l in ti.static(range(L)):
+            p = ti.min(1 + blk * L + l, n_own)  # past the end: the last pair again
+            i = self.search.own_i[p]
+            j = self.search.nbr[self.search.own_q[p]]
+            d = self.cells.displacement(self.x[i], self.x[j])
+            v_ij = self.v[i] - self.v[j]
+            for k in ti.static(range(dim)):
+                xs[k][l] = d[k]
+                vs[k][l] = v_ij[k]
+            ri, rj = self.rho[i], self.rho[j]
+            rho_i[l] = ri
+            rho_j[l] = rj
+            P_i[l] = self.pr2[i]
+            P_j[l] = self.pr2[j]
+            h_ij[l] = 0.5 * (self.h_of(i) + self.h_of(j))
+            if ti.static(self.av and self.eos.av_sound_speed == "local"):
+                c_i[l] = self.eos.sound_speed(ri, self.e_of(i))
+                c_j[l] = self.eos.sound_speed(rj, self.e_of(j))
+        r2 = _ldot(xs, xs)
+        r = ti.sqrt(r2)
+        inside = ((r2 < cutoff * cutoff) & (r < self.support * h_ij) if ti.static(self.rad_field)
+                  else r2 < cutoff * cutoff)
+        gw = self.kern.grad_w_lanes(xs, r, h_ij)
+        pterm = P_i + P_j
+        pi_ij = 0.0 * pterm
+        inv_d = 0.0 * pterm
+        if ti.static(self.av or self.delta > 0 or self.viscous):
+            inv_d = 1.0 / (r * r + 0.01 * h_ij * h_ij)
+        if ti.static(self.av):  # monaghan_pi, its branch as a select
+            c_ij = (0.5 * (c_i + c_j) if ti.static(self.eos.av_sound_speed == "local")
+                    else ti.cast(self.c0, float))
+            vx = _ldot(vs, xs)
+            mu = h_ij * vx * inv_d
+            rho_m = 0.5 * (rho_i + rho_j)
+            pi_ij = ti.select(vx < 0.0, (-self.av_alpha * c_ij * mu + self.av_beta * mu * mu)
+                              / rho_m, 0.0 * vx)
+        nb = -(pterm + pi_ij)
+        k_ij = 0.0 * pterm
+        kvv = 0.0 * pterm
+        if ti.static(self.viscous):  # morris_coefficient (fluid pairs: no wall velocity)
+            k_ij = self.nu * (rho_i + rho_j) / (rho_i * rho_j) * _ldot(xs, gw) * inv_d
+            kvv = k_ij * _ldot(vs, vs)
+        bvec = ([nb * gw[k] + k_ij * vs[k] for k in ti.static(range(dim))]
+                if ti.static(self.viscous) else [nb * gw[k] for k in ti.static(range(dim))])
+        vdotg = _ldot(vs, gw)
+        delta = 0.0 * pterm
+        if ti.static(self.slot_delta >= 0):  # _delta_sph
+            g_x = self.gravity[0] * xs[0]
+            for k in ti.static(range(1, dim)):
+                g_x = g_x + self.gravity[k] * xs[k]
+            drho_t = (rho_i - rho_j) - self.rho0_over_c02 * g_x
+            delta = 2.0 * self.delta * h_ij * self.c0 * drho_t * _ldot(xs, gw) * inv_d
+        # the slots in their order (dims, vdotg, delta, pi, kvv), those compiled in
+        out = (bvec + [vdotg] * ti.static(self.slot_vdotg >= 0)
+               + [delta] * ti.static(self.slot_delta >= 0) + [pi_ij] * ti.static(self.slot_pi >= 0)
+               + [kvv] * ti.static(self.slot_kvv >= 0))
+        # every lane stored (slots past n_own are spare), each value's lanes side by side:
+        # conditional or interleaved stores would keep LLVM from packing the block
+        for k in ti.static(range(self.pair_width)):
+            for l in ti.static(range(L)):
+                self.search.pair_c[k][1 + blk * L + l] = ti.select(inside[l], out[k][l], 0.0)
+
+    @ti.func
+    def store_lanes_body(self, cutoff):
+        """The storing pass over the pair slots, ``lanes`` pairs an iteration."""
+        if ti.static(self.lanes > 0):
+            if ti.static(runtime.serial_loops()):
+                ti.loop_config(serialize=True)
+            for blk in range((self.search.n_own[None] + self.lanes - 1) // self.lanes):
+                self._store_lanes(blk, cutoff)
+
+    @ti.func
     def _accumulate(self, j, t, sgn, acc: ti.template()):
         """Adds the pair terms ``t`` (``sgn`` = -1: stored from j's side) to particle i's rates:
         a_i += m_j B (eq. 5), drho_i += m_j v_ij.grad W_ij (eq. 4) + (m_j / rho_j) C_ij,
@@ -395,8 +493,8 @@ class WCSPH:
         self._accumulate(j, self._pair_terms(i, j, x_ij, r, acc), 1.0, acc)
 
     @ti.func
-    def _store_task(self, i, j, x_ij, r, q, acc: ti.template()):
-        self.search.pair[q] = self._pair_terms(i, j, x_ij, r, acc)
+    def _store_task(self, i, j, x_ij, r, p, acc: ti.template()):
+        self.search.store_pair(p, self._pair_terms(i, j, x_ij, r, acc))
 
     @ti.func
     def _gather_task(self, i, j, t, sgn, acc: ti.template()):
@@ -424,16 +522,19 @@ class WCSPH:
         """With pair storage (``half_pairs``): each fluid pair evaluated once, in the row that
         holds it (:meth:`VerletList.link`); ghost rows too, an owned particle reads their pairs."""
         if ti.static(self.half_pairs):
-            if ti.static(runtime.serial_loops()):
-                ti.loop_config(serialize=True)
-            for i in range(self.n):
-                self.store_one(i, cutoff)
+            if ti.static(self.lanes > 0):
+                self.store_lanes_body(cutoff)
+            else:
+                if ti.static(runtime.serial_loops()):
+                    ti.loop_config(serialize=True)
+                for i in range(self.n):
+                    self.store_one(i, cutoff)
 
     @ti.func
     def store_one(self, i, cutoff):
         """The fluid pairs row i holds (:meth:`VerletList.for_each_own_pair`): they read fluid
         neighbours only, so this may run beside :meth:`wall_one`."""
-        if ti.static(self.half_pairs):
+        if ti.static(self.half_pairs and self.lanes == 0):
             if self.kind[i] == FLUID:
                 acc = self._row_state(i)
                 self.search.for_each_own_pair(i, cutoff, self._store_task, acc)

@@ -52,12 +52,14 @@ def resolve_skin(skin, support: float, lo, hi, periodic) -> float:
 def resolve_half_pairs(half_pairs, dim: int, rad_field: bool = False) -> bool:
     """Whether the force pass evaluates each fluid pair once (pair terms stored in the lists,
     see :meth:`WCSPH.forces_body`) or from both sides. The results are the same bit for bit
-    either way. Default (None): once in 1-D and 2-D with one radius, where it is faster
-    (README, Performance); from both sides in 3-D, where storing the terms of ~90 entries a row
-    costs more memory traffic than it saves, and with mixed radii, whose rows are padded to the
-    largest support (mixed_radius_rest, measured: 2.5 against 3.0 M particle-steps/s)."""
+    either way. Default (None): once with one radius, where it is faster (README,
+    Performance), in 3-D only where the pairs are stored in SIMD lanes (the CPU,
+    :func:`runtime.pair_lanes`: a 3-D step 73 against 101 ms on one thread; row by row,
+    storing the terms of ~90 entries a row cost more memory traffic than it saved); from both
+    sides with mixed radii, whose rows are padded to the largest support (mixed_radius_rest,
+    measured: 2.5 against 3.0 M particle-steps/s)."""
     if half_pairs is None:
-        return dim < 3 and not rad_field
+        return not rad_field and (dim < 3 or runtime.pair_lanes() >= 4)
     if not isinstance(half_pairs, (bool, np.bool_)):
         raise bad("half_pairs", half_pairs,
                   "True, False or None (automatic: True below 3-D with one radius)")

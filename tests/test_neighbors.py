@@ -219,13 +219,20 @@ def _energy_viscous_box():
     lambda: taisph.scenes.poiseuille(ny=16),  # laminar viscosity with no-slip walls
     _energy_viscous_box,
 ], ids=["falling_block", "sod", "poiseuille", "energy_viscous_mixed"])
-def test_pairs_evaluated_once_equal_both_sides(make):
+@pytest.mark.parametrize("lanes", ["default", "0", "1", "3"])
+def test_pairs_evaluated_once_equal_both_sides(make, lanes, monkeypatch):
     """Each fluid pair evaluated once, its terms stored and read back with the antisymmetric
-    ones negated, gives the run of evaluating the pair from both sides bit for bit."""
+    ones negated, gives the run of evaluating the pair from both sides bit for bit: the pairs
+    stored in SIMD lanes (the CPU's default, 4 in f64), row by row (0), one at a time (a GPU's
+    1), or 3 at a time (a partial last block)."""
+    if lanes != "default":
+        monkeypatch.setenv("TAISPH_LANES", lanes)
     snaps = []
     for half in (True, False):
         sim = taisph.Simulation(make(), precision="f64", half_pairs=half)
         assert sim.solver.half_pairs is half
+        if half:
+            assert sim.solver.lanes == (4 if lanes == "default" else int(lanes))
         sim.run(steps=30)
         snaps.append(sim.snapshot())
     assert np.abs(snaps[0]["a"]).max() > 0
@@ -235,31 +242,39 @@ def test_pairs_evaluated_once_equal_both_sides(make):
 
 
 def test_pair_links_point_at_the_partner_row():
-    """rev[q] of row i: q itself where row i stores the pair (j = i or a higher id), -(p + 2)
-    with row j's entry p listing i for a lower id, -1 for a wall (evaluated when row i sums)."""
+    """rev[q] of row i: slot p > 0 where row i holds the pair (a higher id; own_i[p] = i,
+    own_q[p] = q, the slots of the pairs numbered 1 .. n_own), 0 for i itself, -(p + 2) with
+    the slot p of row j's entry listing i for a lower id, -1 for a wall (evaluated when row i
+    sums)."""
     sim = taisph.Simulation(taisph.scenes.dam_break(dx=0.05), precision="f64", half_pairs=True)
     sim.run(steps=5)
     nl = sim.neighbors
     start, count = nl.start.to_numpy(), nl.count.to_numpy()
     nbr, rev = nl.nbr.to_numpy(), nl.rev.to_numpy()
+    own_i, own_q, n_own = nl.own_i.to_numpy(), nl.own_q.to_numpy(), int(nl.n_own.to_numpy())
     pid, kind = sim.state.id.to_numpy(), sim.state.kind.to_numpy()
     assert (count >= 0).all()
-    own = lower = walls = 0
+    own = lower = walls = selves = 0
+    seen = set()
     for i in np.nonzero(kind == taisph.FLUID)[0]:
         for q in range(start[i], start[i] + count[i]):
             j, code = nbr[q], rev[q]
             if kind[j] != taisph.FLUID:
                 assert code == -1
                 walls += 1
+            elif j == i:
+                assert code == 0
+                selves += 1
             elif pid[j] < pid[i]:
                 p = -code - 2
-                assert start[j] <= p < start[j] + count[j] and nbr[p] == i
-                assert rev[p] == p  # the partner's entry holds the pair itself
+                assert 1 <= p <= n_own and own_i[p] == j and nbr[own_q[p]] == i
                 lower += 1
             else:
-                assert code == q
+                assert 1 <= code <= n_own and own_i[code] == i and own_q[code] == q
+                seen.add(int(code))
                 own += 1
-    assert lower > 1000 and walls > 100 and own == lower + (kind == taisph.FLUID).sum()
+    assert selves == (kind == taisph.FLUID).sum()
+    assert lower > 1000 and walls > 100 and own == lower == n_own == len(seen)
 
 
 def test_pairs_evaluated_once_with_rows_that_do_not_fit():
