@@ -118,9 +118,12 @@ def actual_arch() -> str | None:
 
 
 def pair_lanes(real=None) -> int:
-    """How many pairs the storing pass evaluates at once (WCSPH._store_lanes): on the CPU 256
-    bits of them, 8 in f32 and 4 in f64 (SIMD), 1 on a GPU (a thread a pair);
-    ``TAISPH_LANES`` overrides it (0: row by row, the scalar pass)."""
+    """How many pairs the storing pass evaluates at once (WCSPH._store_lanes): 256 bits of them,
+    8 in f32 and 4 in f64, where the loops run serially (:func:`serial_loops`: one thread, every
+    MPI rank of a full node), which LLVM packs into SIMD instructions; 0 (row by row) in
+    Taichi's parallel loops, whose bodies it does not pack (measured: a lane pass took 2.9-4.5
+    ms there against 0.8-1.3 ms serially, benchmarks/lane_codegen.py), and on a GPU.
+    ``TAISPH_LANES`` overrides it (0: row by row)."""
     env = os.environ.get("TAISPH_LANES")
     if env is not None:
         try:
@@ -130,7 +133,7 @@ def pair_lanes(real=None) -> int:
         if lanes < 0 or lanes > 64:
             raise bad("TAISPH_LANES", env, "an integer from 0 (row by row) to 64")
         return lanes
-    if _current.get("actual_arch") not in ("x64", "arm64"):
-        return 1
+    if not serial_loops():
+        return 0
     return 4 if real == ti.f64 else 8
 

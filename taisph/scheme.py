@@ -466,6 +466,8 @@ class WCSPH:
         if ti.static(self.lanes > 0):
             if ti.static(runtime.serial_loops()):
                 ti.loop_config(serialize=True)
+            else:  # threads take 64 blocks at a time: no two share a cache line of a slot array
+                ti.loop_config(block_dim=64)
             for blk in range((self.search.n_own[None] + self.lanes - 1) // self.lanes):
                 self._store_lanes(blk, cutoff)
 

@@ -181,12 +181,13 @@ def test_refused_grid_leaves_the_runtime_usable():
     assert sim.step_count == 2
 
 
-@pytest.mark.parametrize("density,half", [("continuity", True), ("summation", True),
-                                          ("continuity", False)])
-def test_fused_step_equals_the_separate_kernels(density, half):
+@pytest.mark.parametrize("density,half,lanes", [("continuity", True, 0), ("continuity", True, 4),
+                                                ("summation", True, 4), ("continuity", False, 0)])
+def test_fused_step_equals_the_separate_kernels(density, half, lanes, monkeypatch):
     """A step without a list rebuild runs as one kernel (with stored pair terms, the forces,
-    corrector and statistics in one loop): it must equal, bit for bit, the same step launched
-    kernel by kernel."""
+    corrector and statistics in one loop; the pairs row by row or in lanes): it must equal, bit
+    for bit, the same step launched kernel by kernel."""
+    monkeypatch.setenv("TAISPH_LANES", str(lanes))
     snaps = []
     for fuse in (True, False):
         scene = _falling_block().replace(density=density, delta=0.0 if half else 0.1)
@@ -219,20 +220,19 @@ def _energy_viscous_box():
     lambda: taisph.scenes.poiseuille(ny=16),  # laminar viscosity with no-slip walls
     _energy_viscous_box,
 ], ids=["falling_block", "sod", "poiseuille", "energy_viscous_mixed"])
-@pytest.mark.parametrize("lanes", ["default", "0", "1", "3"])
+@pytest.mark.parametrize("lanes", [0, 3, 4])
 def test_pairs_evaluated_once_equal_both_sides(make, lanes, monkeypatch):
     """Each fluid pair evaluated once, its terms stored and read back with the antisymmetric
     ones negated, gives the run of evaluating the pair from both sides bit for bit: the pairs
-    stored in SIMD lanes (the CPU's default, 4 in f64), row by row (0), one at a time (a GPU's
-    1), or 3 at a time (a partial last block)."""
-    if lanes != "default":
-        monkeypatch.setenv("TAISPH_LANES", lanes)
+    stored row by row (0: parallel loops), in SIMD lanes (4: serial loops in f64), or 3 at a
+    time (partial blocks)."""
+    monkeypatch.setenv("TAISPH_LANES", str(lanes))
     snaps = []
     for half in (True, False):
         sim = taisph.Simulation(make(), precision="f64", half_pairs=half)
         assert sim.solver.half_pairs is half
         if half:
-            assert sim.solver.lanes == (4 if lanes == "default" else int(lanes))
+            assert sim.solver.lanes == lanes
         sim.run(steps=30)
         snaps.append(sim.snapshot())
     assert np.abs(snaps[0]["a"]).max() > 0

@@ -25,3 +25,22 @@ def test_import_starts_no_taichi_runtime():
             "print(impl.get_runtime().prog is None)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.stdout.strip().endswith("True"), out.stdout + out.stderr
+
+
+def test_pair_lanes_follow_the_loops_and_refuse_a_bad_override(monkeypatch):
+    """SIMD lanes (8 in f32, 4 in f64) where the loops run serially, row by row (0) in
+    parallel loops; TAISPH_LANES overrides, and a bad value is a clear error naming it."""
+    import pytest
+    import taichi as ti
+
+    monkeypatch.delenv("TAISPH_LANES", raising=False)
+    taisph.Simulation(taisph.scenes.dam_break(dx=0.1), precision="f32")  # a runtime
+    want = {ti.f32: 8, ti.f64: 4} if runtime.serial_loops() else {ti.f32: 0, ti.f64: 0}
+    for real, n in want.items():
+        assert runtime.pair_lanes(real) == n
+    monkeypatch.setenv("TAISPH_LANES", "2")
+    assert runtime.pair_lanes(ti.f32) == 2
+    for bad in ("eight", "-1", "65"):
+        monkeypatch.setenv("TAISPH_LANES", bad)
+        with pytest.raises(taisph.TaisphError, match=f"TAISPH_LANES='{bad}'.*0 .*64"):
+            runtime.pair_lanes(ti.f32)
