@@ -62,7 +62,8 @@ def resolve_half_pairs(half_pairs, dim: int, rad_field: bool = False) -> bool:
         return not rad_field and (dim < 3 or runtime.pair_lanes() >= 4)
     if not isinstance(half_pairs, (bool, np.bool_)):
         raise bad("half_pairs", half_pairs,
-                  "True, False or None (automatic: True below 3-D with one radius)")
+                  "True, False or None (automatic: True with one radius, in 3-D where the "
+                  "pairs are stored in SIMD lanes)")
     return bool(half_pairs)
 
 
@@ -95,8 +96,9 @@ class Simulation:
 
     ``neighbor_skin`` (default NEIGHBOR_SKIN = 0.2 of the kernel support) is the skin of the
     Verlet neighbour lists; 0 rebuilds them every step (the same results, bit for bit, only
-    slower). ``half_pairs``: evaluate each fluid pair once and store its terms (None: below
-    3-D with one radius, see :func:`resolve_half_pairs`); the same results, bit for bit.
+    slower). ``half_pairs``: evaluate each fluid pair once and store its terms (None: with one
+    radius, in 3-D only where they are stored in SIMD lanes, see :func:`resolve_half_pairs`);
+    the same results, bit for bit.
     ``watchdog``: True, False or a :class:`~taisph.watchdog.Watchdog`.
     """
 

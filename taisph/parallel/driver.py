@@ -258,7 +258,7 @@ class DistributedSimulation:
         # neighbour lists with a skin, as Simulation (rows in id order: the rebuild schedule,
         # which differs from one process's, does not change a sum)
         self.list_skin = resolve_skin(None, self._initial_max_support, lo, hi, prm.periodic)
-        self.half_pairs = resolve_half_pairs(half_pairs, dim, self.layout.rad_field)
+        resolve_half_pairs(half_pairs, dim, self.layout.rad_field)  # checked before the runtime
         self.max_support = self._initial_max_support
         if _restart is not None:  # the ghost layer follows the support the run has now
             self.max_support = float(_restart["meta"]["max_support"])
@@ -283,6 +283,8 @@ class DistributedSimulation:
             os.environ["TAISPH_THREADS"] = str(max(1, (os.cpu_count() or 1) // local.Get_size()))
             local.Free()
         self._generation = runtime.ensure(arch, precision)
+        # the default follows the runtime's loops (SIMD lanes where they are serial)
+        self.half_pairs = resolve_half_pairs(half_pairs, dim, self.layout.rad_field)
         self._kind_dtype = ti.i8 if runtime.actual_arch() in ("x64", "arm64", "cuda") else ti.i32
         self.slabs = Slabs.even(self.axis, float(lo[self.axis]), length,
                                 prm.periodic[self.axis], self.size, width)
