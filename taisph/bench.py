@@ -33,6 +33,7 @@ def bench_case(dim: int, precision: str, steps: int, arch: str = "cpu", repeats:
             "particle_steps_per_s": round(rate), "fluid_particle_steps_per_s": round(rate * sim.n_fluid / sim.n),
             "bytes_per_particle": sim.bytes_per_particle(),
             "neighbor_rebuilds": sim.neighbor_rebuilds, "half_pairs": sim.half_pairs,
+            "pair_lanes": sim.solver.lanes,
             "list_bytes_per_particle": round(sim.neighbors.capacity
                                              * sim.neighbors.bytes_per_entry() / sim.n)}
 
@@ -40,7 +41,8 @@ def bench_case(dim: int, precision: str, steps: int, arch: str = "cpu", repeats:
 def run_bench(dims=(2, 3), precisions=("f32", "f64"), steps=200, arch="cpu", printer=print):
     rows = []
     cols = ["case", "precision", "particles", "fluid", "steps", "startup_seconds", "compile_seconds",
-            "particle_steps_per_s", "fluid_particle_steps_per_s", "neighbor_rebuilds", "half_pairs"]
+            "particle_steps_per_s", "fluid_particle_steps_per_s", "neighbor_rebuilds", "half_pairs",
+            "pair_lanes"]
     printer("  ".join(f"{c:>14}" for c in cols))
     for dim in dims:
         for prec in precisions:

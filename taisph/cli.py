@@ -361,6 +361,10 @@ def cmd_bench(args) -> int:
 
     if args.steps < 3:
         raise TaisphError(f"--steps={args.steps} is not allowed: at least 3 (timed in 3 chunks)")
+    if args.threads is not None:
+        if args.threads < 1:
+            raise TaisphError(f"--threads={args.threads} is not allowed: at least 1")
+        os.environ["TAISPH_THREADS"] = str(args.threads)  # read when the runtime starts
     rows = run_bench(dims=args.dim, precisions=args.precision, steps=args.steps, arch=args.arch)
     if args.csv:
         import csv
@@ -663,6 +667,8 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--precision", nargs="+", choices=["f32", "f64"], default=["f32", "f64"])
     b.add_argument("--steps", type=int, default=200)
     b.add_argument("--arch", choices=["cpu", "gpu"], default="cpu")
+    b.add_argument("--threads", type=int, default=None,
+                   help="CPU threads (as TAISPH_THREADS; 1: serial loops, pairs in SIMD lanes)")
     b.add_argument("--csv", default=None, help="also write the table as CSV")
     _add_validate_parser(sub)
     return p

@@ -58,4 +58,6 @@ def test_bench_prints_and_writes_its_figure(tmp_path, capsys):
     assert int(row["fluid"]) == 20000 and float(row["particle_steps_per_s"]) > 1e4
     assert int(row["neighbor_rebuilds"]) >= 1  # the first evaluation builds the lists
     assert row["half_pairs"] == "True"  # 2-D: each fluid pair evaluated once
+    assert row["pair_lanes"] in ("0", "8")  # row by row (parallel loops) or SIMD lanes (serial)
     assert main(["bench", "--steps", "0"]) == 2 and "--steps=0" in capsys.readouterr().err
+    assert main(["bench", "--threads", "0"]) == 2 and "--threads=0" in capsys.readouterr().err
