@@ -123,8 +123,8 @@ class WCSPH:
             self.search.request_pairs(width, real, self.lanes)
         self.lane_type = ti.types.vector(max(self.lanes, 1), real)
         self.stats_host = None
-        # the reduced statistics come back through a host array the kernel writes: a kernel's
-        # vector return costs ~40 us more a launch (benchmarks/taichi_loop_overhead.py)
+        # the reduced statistics come back through a host array the kernel writes: measured
+        # on one thread, a launch that returns 10 values took 59 us, one writing them 19 us
         self.stats_out = np.zeros(N_STATS, np.float32 if real == ti.f32 else np.float64)
         self.stats_array = ti.types.ndarray(dtype=real, ndim=1)
 
@@ -388,15 +388,17 @@ class WCSPH:
     def _store_lanes(self, blk, cutoff):
         """Slots ``1 + lanes * blk`` .. of the lists' pairs (:meth:`VerletList.link`):
         :meth:`_pair_terms` for ``lanes`` pairs at once, written lane by lane with selects for
-        its branches, so that LLVM packs it into SIMD instructions (4x the pairs per second of
-        the row-by-row pass, benchmarks/profile_step.py). The same operations in the same
-        order: bit for bit the row-by-row values (tests/test_neighbors.py)."""
+        its branches, so that LLVM packs it into SIMD instructions (the force pass on one thread
+        1.36 against 2.20 ms row by row, benchmarks/profile_step.py). The same operations in
+        the same order: bit for bit the row-by-row values (tests/test_neighbors.py)."""
         L = ti.static(self.lanes)
         dim = ti.static(self.dim)
         n_own = self.search.n_own[None]
         xs = [self.lane_type(0.0) for _ in ti.static(range(dim))]
         vs = [self.lane_type(0.0) for _ in ti.static(range(dim))]
-        rho_i, rho_j, P_i, P_j, h_ij = self.lane_type(0.0), self.lane_type(0.0), self.lane_type(0.0), self.lane_type(0.0), self.lane_type(0.0)
+        rho_i, rho_j = self.lane_type(0.0), self.lane_type(0.0)
+        P_i, P_j = self.lane_type(0.0), self.lane_type(0.0)
+        h_ij = self.lane_type(0.0)
         c_i, c_j = self.lane_type(0.0), self.lane_type(0.0)
         for l in ti.static(range(L)):
             p = ti.min(1 + blk * L + l, n_own)  # past the end: the last pair again
@@ -466,8 +468,6 @@ class WCSPH:
         if ti.static(self.lanes > 0):
             if ti.static(runtime.serial_loops()):
                 ti.loop_config(serialize=True)
-            else:  # threads take 64 blocks at a time: no two share a cache line of a slot array
-                ti.loop_config(block_dim=64)
             for blk in range((self.search.n_own[None] + self.lanes - 1) // self.lanes):
                 self._store_lanes(blk, cutoff)
 

@@ -201,8 +201,8 @@ class DistributedSimulation:
     builds the same scene; ``axis`` (default: the longest axis of the particles' bounding box) is
     cut into ``comm.size`` slabs balanced on the work: first on the particle count, a wall
     particle weighing ``wall_weight`` of a fluid one, then (right after the first evaluation,
-    and at every re-decomposition) on each particle's neighbour-list entries; ``skin`` is the re-decomposition margin as a fraction of the
-    kernel support; ``capacity_factor`` the local slots per particle held at a rebuild;
+    and at every re-decomposition) on each particle's neighbour-list entries; ``skin`` is the
+    re-decomposition margin as a fraction of the kernel support; ``capacity_factor`` the local slots per particle held at a rebuild;
     ``half_pairs`` as in Simulation (ghost rows hold the pairs they share with owned particles,
     so ranks and one process still agree bit for bit). ``step``/``run`` are collective;
     ``snapshot()`` returns the whole state on rank 0 (ordered by ``id``, as
@@ -368,8 +368,9 @@ class DistributedSimulation:
         """Balancing weight per particle. With ``rows`` (each particle's neighbour-list entries,
         -1 for a row that did not fit): ROW_BASE + its entries (a wall row's x WALL_ROW_WEIGHT),
         in units of a fluid particle's typical row; the pair passes are most of a step and go
-        as the entries, and a wall particle far from the fluid has none. Before any list is built: 1 for fluid,
-        ``wall_weight`` for a wall particle (measured on the 2-D dam break,
+        as the entries, and a wall particle far from the fluid has none (on the 2-D dam
+        break this cut the 2 ranks' gap in the step kernel from ~0.15 to ~0.05-0.08 ms). Before any list is
+        built: 1 for fluid, ``wall_weight`` for a wall particle (measured on the 2-D dam break,
         benchmarks/mpi/profile_phases.py: about 0.35 us per wall against 0.70 us per fluid
         particle and step, walls near the fluid and far from it together)."""
         kind = np.asarray(kind)
