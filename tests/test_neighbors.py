@@ -308,3 +308,21 @@ def test_pairs_evaluated_once_with_rows_that_do_not_fit():
 def test_bad_half_pairs_is_refused(bad_value):
     with pytest.raises(taisph.TaisphError, match="half_pairs"):
         taisph.Simulation(_falling_block(), half_pairs=bad_value, preflight=False)
+
+
+@pytest.mark.slow
+def test_lanes_equal_rows_through_the_impact(monkeypatch):
+    """A long run: the dam break through its impact on the far wall (thousands of steps, list
+    rebuilds all along) ends with the same bits with the pairs stored in SIMD lanes as row by
+    row."""
+    snaps = []
+    for lanes in ("8", "0"):
+        monkeypatch.setenv("TAISPH_LANES", lanes)
+        sim = taisph.Simulation(taisph.scenes.dam_break(dx=0.04), precision="f32")
+        assert sim.solver.lanes == int(lanes)
+        sim.run(t_end=0.8)
+        snaps.append(sim.snapshot())
+    assert sim.step_count > 1000 and sim.neighbor_rebuilds > 50
+    assert snaps[0]["x"][:, 0].max() > 3.5  # the front reached the far wall (x = 4)
+    for k in ("x", "v", "rho", "p"):
+        np.testing.assert_array_equal(snaps[0][k], snaps[1][k], err_msg=k)
