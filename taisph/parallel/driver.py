@@ -127,35 +127,32 @@ class _Local:
                     where[t] = i
 
         @ti.func
-        def pack_body(tags: ti.template(), buf: ti.template()):
-            """Row k of ``buf`` = the message of the particle tagged ``tags[k]`` (< 0: a spare
-            row, left alone)."""
+        def copy_rows(tags: ti.template(), buf: ti.template(), to_buf: ti.template()):
+            """Row k of ``buf`` <-> the message of the particle tagged ``tags[k]`` (< 0: a spare
+            row, left alone): into ``buf`` (``to_buf``, packing) or out of it (unpacking)."""
             if ti.static(runtime.serial_loops()):
                 ti.loop_config(serialize=True)
             for k in range(tags.shape[0]):
                 if tags[k] >= 0:
                     s = where[tags[k]]
                     for q in ti.static(range(nf)):
-                        if ti.static(vec[q]):
-                            for c in ti.static(range(widths[q])):
+                        for c in ti.static(range(widths[q])):
+                            if ti.static(to_buf and vec[q]):
                                 buf[k, offs[q] + c] = flds[q][s][c]
-                        else:
-                            buf[k, offs[q]] = flds[q][s]
+                            elif ti.static(to_buf):
+                                buf[k, offs[q]] = flds[q][s]
+                            elif ti.static(vec[q]):
+                                flds[q][s][c] = buf[k, offs[q] + c]
+                            else:
+                                flds[q][s] = buf[k, offs[q]]
+
+        @ti.func
+        def pack_body(tags: ti.template(), buf: ti.template()):
+            copy_rows(tags, buf, True)
 
         @ti.func
         def unpack_body(tags: ti.template(), buf: ti.template()):
-            """The inverse of :func:`pack_body`."""
-            if ti.static(runtime.serial_loops()):
-                ti.loop_config(serialize=True)
-            for k in range(tags.shape[0]):
-                if tags[k] >= 0:
-                    s = where[tags[k]]
-                    for q in ti.static(range(nf)):
-                        if ti.static(vec[q]):
-                            for c in ti.static(range(widths[q])):
-                                flds[q][s][c] = buf[k, offs[q] + c]
-                        else:
-                            flds[q][s] = buf[k, offs[q]]
+            copy_rows(tags, buf, False)
 
         rows_array = ti.types.ndarray(dtype=ti.i32, ndim=1)
         buf_array = ti.types.ndarray(dtype=real, ndim=2)
