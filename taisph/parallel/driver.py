@@ -361,10 +361,11 @@ class DistributedSimulation:
         return owned
 
     # ------------------------------------------------------------------ decomposition
-    def _cost(self, kind, rows=None) -> np.ndarray:
+    def _cost(self, kind, rows=None, typical=1.0) -> np.ndarray:
         """Balancing weight per particle. With ``rows`` (each particle's neighbour-list entries,
         -1 for a row that did not fit): ROW_BASE + its entries (a wall row's x WALL_ROW_WEIGHT),
-        in units of a fluid particle's typical row; the pair passes are most of a step and go
+        in units of ``typical``, the fluid rows' mean length over all ranks (one unit for every
+        rank, also for one that holds no fluid); the pair passes are most of a step and go
         as the entries, and a wall particle far from the fluid has none (on the 2-D dam
         break this cut the 2 ranks' gap in the step kernel from ~0.15 to ~0.05-0.08 ms). Before any list is
         built: 1 for fluid, ``wall_weight`` for a wall particle (measured on the 2-D dam break,
@@ -374,8 +375,6 @@ class DistributedSimulation:
         if rows is None:
             return np.where(kind == FLUID, 1.0, self.wall_weight)
         rows = np.asarray(rows, np.float64)
-        fluid = (kind == FLUID) & (rows >= 0)
-        typical = float(rows[fluid].mean()) if fluid.any() else 1.0
         rows = np.where(rows < 0, 2.0 * typical, rows)  # a spilled row is a long one
         rows = np.where(kind == FLUID, rows, WALL_ROW_WEIGHT * rows)
         return (ROW_BASE * typical + rows) / ((1.0 + ROW_BASE) * typical)
@@ -433,8 +432,15 @@ class DistributedSimulation:
         sl = self.slabs
         sl.ghost_width = self._ghost_width()
         if not first:
-            hist = sl.histogram(owned["x"][:, ax],
-                                self._cost(owned["kind"], rows if by_rows else None))
+            if by_rows:
+                fluid = (np.asarray(owned["kind"]) == FLUID) & (rows >= 0)
+                local = np.array([rows[fluid].sum(), fluid.sum()], np.float64)
+                both = np.empty_like(local)
+                self.comm.Allreduce(local, both)  # entries and rows of fluid, all ranks
+                cost = self._cost(owned["kind"], rows, both[0] / both[1] if both[1] else 1.0)
+            else:
+                cost = self._cost(owned["kind"])
+            hist = sl.histogram(owned["x"][:, ax], cost)
             total = np.empty_like(hist)
             self.comm.Allreduce(hist, total)
             sl.balance(total)
