@@ -1,22 +1,32 @@
 #!/usr/bin/env python3
 """How Taichi's LLVM back end compiles a pair pass written in lanes, serially and in parallel loops.
 
-    python benchmarks/lane_codegen.py [--threads 1] [--lanes 8]
+    python benchmarks/lane_codegen.py [--threads 1] [--lanes 8] [--launches 50]
 
 A 2-D lattice (150 x 150, jittered) and its ~220,000 pairs within 1.2 x the support; the terms
 of taisph's stored pairs (cubic-spline gradient, Monaghan viscosity, continuity, delta-SPH)
-are computed three ways, each timed as the median of 50 launches:
+are computed five ways, each timed as the median (and minimum) of ``--launches`` launches:
 
 - ``scalar``: a pair an iteration, with branches;
 - ``lanes serial``: ``--lanes`` pairs an iteration, component by component in lane vectors, the
   branches as selects, each term's lanes stored side by side, in a serialized loop;
-- ``lanes parallel``: the same body in a parallel loop over ``--threads`` threads.
+- ``lanes parallel``: the same body in a parallel loop over ``--threads`` threads;
+- ``lanes chunked``: a parallel loop over one chunk a thread, each a serial loop over blocks;
+- ``blocked lanes parallel``: the parallel loop again, with the pair indices and the outputs
+  placed in blocks of ``--lanes`` (``ti.root.dense(ti.i, n / L).dense(ti.i, L)``: the same 1-D
+  index), as taisph's ``PairStore`` places them where the loops are parallel.
 
 On this project's 2-core VM (2026-12-15, a shared machine): with --threads 1, scalar 3.6-4.6
 ms, lanes serial 0.81-1.32 ms, lanes parallel 2.9-4.5 ms; with --threads 2, 3.0, 0.82 and 1.68
-ms. The serial loop is packed into SIMD instructions, the parallel loop's body is not (its
-LLVM IR holds mostly 2-wide vectors). taisph therefore stores pairs in lanes only where its
-loops are serial (taisph.runtime.pair_lanes).
+ms. The flat parallel loop's body is not packed (its LLVM IR holds mostly 2-wide vectors), nor
+the chunked one's: in Taichi's parallel-loop body LLVM cannot prove the lanes ``blk * L + l``
+of a flat array adjacent (the index is an i32 sign-extended per lane), so it finds no SIMD
+stores to start from. In blocks, the lanes of a block lie at constant offsets from one address:
+measured 2026-12-20 (``--launches 300``, medians, the machine busy): 2 threads, lanes serial
+1.01-1.10 ms, blocked lanes parallel 0.68-1.02 (minima 0.49-0.54); the LLVM IR
+(``ti.init(print_kernel_llvm_ir_optimized=True)``) then holds the same 8-wide stores as the
+serial loop. taisph therefore stores pairs in lanes on every CPU configuration
+(``taisph.runtime.pair_lanes``), in blocks where the loops are parallel.
 """
 import argparse
 import time
@@ -28,6 +38,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--lanes", type=int, default=8)
+    ap.add_argument("--launches", type=int, default=50)
     a = ap.parse_args()
     import taichi as ti
 
@@ -97,7 +108,7 @@ def main():
                 out[k][p] = o[k]
 
     @ti.func
-    def lane_block(blk):
+    def lane_block(blk, pi: ti.template(), pj: ti.template(), out: ti.template()):
         x0, x1, v0, v1, ri, rj, pt = V(0.0), V(0.0), V(0.0), V(0.0), V(0.0), V(0.0), V(0.0)
         for l in ti.static(range(L)):
             i, j = pi[blk * L + l], pj[blk * L + l]
@@ -122,27 +133,48 @@ def main():
             for l in ti.static(range(L)):
                 out[k][blk * L + l] = o[k][l]
 
+    nblk = mp // L
+    # the same pairs and outputs in blocks of L (a dense of denses, the same 1-D index)
+    bpi, bpj = ti.field(ti.i32), ti.field(ti.i32)
+    bout = [ti.field(ti.f32) for _ in range(4)]
+    for f in [bpi, bpj] + bout:
+        ti.root.dense(ti.i, nblk).dense(ti.i, L).place(f)
+    bpi.from_numpy(pad[:, 0].copy())
+    bpj.from_numpy(pad[:, 1].copy())
+
     @ti.kernel
     def lanes_serial():
         ti.loop_config(serialize=True)
-        for blk in range(mp // L):
-            lane_block(blk)
+        for blk in range(nblk):
+            lane_block(blk, pi, pj, out)
 
     @ti.kernel
     def lanes_parallel():
-        for blk in range(mp // L):
-            lane_block(blk)
+        for blk in range(nblk):
+            lane_block(blk, pi, pj, out)
+
+    @ti.kernel
+    def lanes_chunked():
+        for c in range(a.threads):  # the outer loop is the parallel one; each chunk is serial
+            for blk in range(c * nblk // a.threads, (c + 1) * nblk // a.threads):
+                lane_block(blk, pi, pj, out)
+
+    @ti.kernel
+    def blocked_lanes_parallel():
+        for blk in range(nblk):
+            lane_block(blk, bpi, bpj, bout)
 
     print(f"{n} particles, {m} pairs, {a.threads} thread(s), {L} lanes")
     for name, fn in (("scalar", scalar), ("lanes serial", lanes_serial),
-                     ("lanes parallel", lanes_parallel)):
+                     ("lanes parallel", lanes_parallel), ("lanes chunked", lanes_chunked),
+                     ("blocked lanes parallel", blocked_lanes_parallel)):
         fn()
         ts = []
-        for _ in range(50):
+        for _ in range(a.launches):
             t0 = time.perf_counter()
             fn()
             ts.append(time.perf_counter() - t0)
-        print(f"{name}: {np.median(ts) * 1e3:.3f} ms")
+        print(f"{name}: {np.median(ts) * 1e3:.3f} ms (min {np.min(ts) * 1e3:.3f})")
 
 
 if __name__ == "__main__":

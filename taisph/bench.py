@@ -34,8 +34,9 @@ def bench_case(dim: int, precision: str, steps: int, arch: str = "cpu", repeats:
         sim.run(steps=chunk)
         rates.append(sim.n * chunk / (time.perf_counter() - t1))
     rate = float(np.median(rates))
-    list_bytes = sim.neighbors.capacity * sim.neighbors.bytes_per_entry()
+    list_bytes = sim.neighbors.bytes_allocated()
     return {"case": f"dam_break_{dim}d", "precision": precision, "arch": arch,
+            "threads": runtime.cpu_threads(),
             "actual_arch": runtime.actual_arch(), "dx": case["dx"],
             "particles": sim.n, "fluid": sim.n_fluid, "steps": 1 + chunk * repeats,
             "startup_seconds": round(startup, 3),
@@ -46,7 +47,7 @@ def bench_case(dim: int, precision: str, steps: int, arch: str = "cpu", repeats:
             "pair_lanes": sim.solver.lanes,
             "list_bytes_per_particle": round(list_bytes / sim.n),
             # the particle fields and the neighbour lists (Taichi's own buffers apart)
-            "memory_mb": round((sim.bytes_per_particle() * sim.n + list_bytes) / 1e6, 1),
+            "memory_mb": round(sim.bytes_per_particle() * sim.n / 1e6, 1),
             "ms_per_step": round(1e3 * sim.n / rate, 3)}
 
 
@@ -56,7 +57,8 @@ def run_bench(dims=(2, 3), precisions=("f32", "f64"), steps=200, arch="cpu", pri
     rows = []
     cols = ["case", "precision", "particles", "fluid", "steps", "startup_seconds", "compile_seconds",
             "particle_steps_per_s", "fluid_particle_steps_per_s", "neighbor_rebuilds", "half_pairs",
-            "pair_lanes"] + (["actual_arch", "ms_per_step", "memory_mb"] if arch != "cpu" or particles else [])
+            "pair_lanes", "threads"] + (["actual_arch", "ms_per_step", "memory_mb"]
+                                        if arch != "cpu" or particles else [])
     printer("  ".join(f"{c:>14}" for c in cols))
     for dim in dims:
         for prec in precisions:
@@ -64,4 +66,16 @@ def run_bench(dims=(2, 3), precisions=("f32", "f64"), steps=200, arch="cpu", pri
                              dx=None if particles is None else dx_for_particles(dim, particles))
             rows.append(row)
             printer("  ".join(f"{row[c]!s:>14}" for c in cols))
+    if rows:
+        printer(configuration_line(rows[0]))
     return rows
+
+
+def configuration_line(row: dict) -> str:
+    """What configuration the rows ran in, and the others there are (docs/performance.md)."""
+    if row["actual_arch"] not in ("x64", "arm64"):
+        return f"configuration: {row['actual_arch']} (GPU), pairs row by row"
+    lanes = (f"fluid pairs stored once, {row['pair_lanes']} at a time in SIMD lanes"
+             if row["pair_lanes"] else "pairs row by row")
+    return (f"configuration: {row['threads']} CPU thread(s) in one process, {lanes}; "
+            "others: --threads N, or MPI ranks (mpiexec -n N taisph run ...; docs/performance.md)")

@@ -190,7 +190,7 @@ def make_fused_step(solver, integ, real, predict=True, prologue=None):
             if ti.static(runtime.serial_loops()):
                 ti.loop_config(serialize=True)
             if ti.static(kinds[g] == "slots"):
-                for blk in range((solver.search.n_own[None] + solver.lanes - 1) // solver.lanes):
+                for blk in range(solver.lane_blocks()):
                     groups[g][0].body(blk, _Env(dt, ns, cutoff, None))
             elif ti.static(kinds[g] == "chunks"):
                 for c in range(solver.n_chunks):

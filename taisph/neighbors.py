@@ -23,6 +23,7 @@ from .errors import TaisphError
 SCAN_BLOCK = 1024
 MAX_CELLS = 50_000_000
 LIST_MARGIN = 1.5  # neighbour-list entries allocated per entry of the first build
+PAIR_MARGIN, PAIR_EXTRA = 1.5, 1024  # pair slots: PAIR_MARGIN x the first build's pairs + PAIR_EXTRA
 
 
 @ti.func
@@ -309,6 +310,10 @@ class VerletList:
         self._tree = None
         self.pairs = None  # the storage of a scheme that evaluates each pair once (request_pairs)
         self.rev = None
+        self.own_i = None
+        self.pair_slots = 0
+        self.pair_spills = 0  # pairs of the last build past the slots (evaluated in both rows)
+        self._pair_tree = None
 
     def request_pairs(self, storage, lanes: int = 0) -> None:
         """The "each pair once" format (:meth:`link`), for a scheme that evaluates each pair
@@ -317,8 +322,8 @@ class VerletList:
         ``own_q``: row and entry of slot p; ``n_own`` of them, slots 1 .. n_own; slot 0 means
         "zero terms"), for a pass over pairs rather than rows, ``lanes`` at a time (the slots
         run on to a whole number of lanes). The values stored per slot belong to the scheme:
-        ``storage.allocate(fb, slots)`` places them in the lists' tree when it is allocated.
-        Before the first :meth:`build`."""
+        ``storage.allocate(fb, slots)`` places them at the first :meth:`link`
+        (:meth:`allocate_pairs`). Before the first :meth:`build`."""
         if self.nbr is not None:
             raise RuntimeError("request_pairs after the lists were allocated")
         self.pairs = storage
@@ -347,23 +352,35 @@ class VerletList:
             self.own_start = ti.field(ti.i32)  # row i's entry of i itself: the stored pairs follow
             fb.dense(ti.i, self.capacity).place(self.rev)
             fb.dense(ti.i, self.n).place(self.own_start)
-            self.pairs.allocate(fb, self.capacity + self.pair_pad)
-            self.own_i = ti.field(ti.i32)
-            self.own_q = ti.field(ti.i32)
-            fb.dense(ti.i, self.capacity + self.pair_pad).place(self.own_i, self.own_q)
         self._tree = fb.finalize()
 
-    def bytes_per_entry(self) -> int:
-        """Bytes of list storage per allocated entry (index; with the pair format its link and
-        pair list, and the scheme's values per slot)."""
-        if self.pairs is None:
-            return 4
-        return 4 + 12 + self.pairs.bytes_per_slot()
+    def allocate_pairs(self, pairs: int) -> None:
+        """Place the pair slots for ``pairs`` pairs (their own tree): the scheme's values per
+        slot and the slot's row and entry. Sized by the pairs the rows hold, not by the lists'
+        entries (about 2/5 of them in the dam break: each fluid pair once, no walls); pairs past
+        the slots are evaluated in both rows (:meth:`link`: exact, the lists then count as
+        incomplete)."""
+        fb = ti.FieldsBuilder()
+        self.pair_slots = self.pairs.slots_for(int(max(pairs, 1)) + self.pair_pad)
+        self.pairs.allocate(fb, self.pair_slots)
+        self.own_i = ti.field(ti.i32)
+        self.own_q = ti.field(ti.i32)
+        fb.dense(ti.i, self.pair_slots).place(self.own_i, self.own_q)
+        self._pair_tree = fb.finalize()
+
+    def bytes_allocated(self) -> int:
+        """Bytes of the lists (indices, and with the pair format the links and the pair slots
+        with the scheme's values)."""
+        b = 4 * self.capacity
+        if self.pairs is not None:
+            b += 4 * self.capacity + 4 * self.n + self.pair_slots * (8 + self.pairs.bytes_per_slot())
+        return b
 
     def destroy(self) -> None:
-        if self._tree is not None:
-            self._tree.destroy()
-            self._tree = None
+        for name in ("_tree", "_pair_tree"):
+            if getattr(self, name) is not None:
+                getattr(self, name).destroy()
+                setattr(self, name, None)
 
     @ti.func
     def _count_task(self, i, j, x_ij, r, acc: ti.template()):
@@ -409,8 +426,7 @@ class VerletList:
                 spilled += 1
         return spilled
 
-    @ti.kernel
-    def link(self):
+    def link(self) -> None:
         """Links each entry of a fluid row to the pair's slot (``rev``), for a pass that stores
         the terms of a fluid pair once, for the row of the particle with the lower id:
         ``rev[q] = p > 0`` where row i holds the pair itself (j's id above i's; slot p, listed
@@ -419,6 +435,16 @@ class VerletList:
         parts negated), ``-1`` where row i evaluates the pair when it sums (j a wall: the
         storing pass then reads no wall, so it may run beside the wall pass; or j's row did
         not fit). Row j holds i: both are fluid and the cutoff is one for all."""
+        total = int(self._link_rows())
+        if self.own_i is None:  # the first build: the slots for its pairs and a margin
+            self.allocate_pairs(int(PAIR_MARGIN * total) + PAIR_EXTRA)
+        last = self.pair_slots - self.pair_pad  # the lane pass writes up to lanes slots past
+        self.pair_spills = max(0, total - last)
+        self._link_slots(last)
+
+    @ti.kernel
+    def _link_rows(self) -> ti.i32:
+        """:meth:`link`'s codes of each entry, and the pairs each row holds; returns their total."""
         if ti.static(runtime.serial_loops()):
             ti.loop_config(serialize=True)
         for i in range(self.n):
@@ -455,8 +481,14 @@ class VerletList:
                     if self.rev[q] == q and self.nbr[q] != i:
                         c += 1
                 self.own_count[i] = c
-        # the slots: the pairs row by row from slot 1, each entry's code now naming its slot
+        # the slots: the pairs row by row from slot 1
         exclusive_scan(self.own_count, self.own_base, self.own_block_sum, self.n, self.n_blocks)
+        return self.own_base[self.n]
+
+    @ti.kernel
+    def _link_slots(self, last: ti.i32):
+        """:meth:`link`'s slots 1 .. ``last`` for the pairs, each entry's code now naming its
+        slot; a pair past ``last`` gets none (-1 in both rows: each evaluates it)."""
         if ti.static(runtime.serial_loops()):
             ti.loop_config(serialize=True)
         for i in range(self.n):
@@ -468,9 +500,12 @@ class VerletList:
                         if self.nbr[q] == i:
                             self.rev[q] = 0  # slot 0: zero terms
                         else:
-                            self.own_i[p] = i
-                            self.own_q[p] = q
-                            self.rev[q] = p
+                            if p <= last:
+                                self.own_i[p] = i
+                                self.own_q[p] = q
+                                self.rev[q] = p
+                            else:
+                                self.rev[q] = -1
                             p += 1
         if ti.static(runtime.serial_loops()):
             ti.loop_config(serialize=True)
@@ -479,9 +514,10 @@ class VerletList:
             if k > 0 and self.mask.shared(i):
                 for q in range(self.start[i], self.start[i] + k):
                     code = self.rev[q]
-                    if code < -1:  # the partner's entry -> the slot it now names
-                        self.rev[q] = -(self.rev[-code - 2] + 2)
-        self.n_own[None] = self.own_base[self.n]
+                    if code < -1:  # the partner's entry -> the slot it now names (or -1)
+                        p = self.rev[-code - 2]
+                        self.rev[q] = -(p + 2) if p > 0 else -1
+        self.n_own[None] = ti.min(self.own_base[self.n], last)
 
     def build(self, support: float) -> int:
         """Rebuild every row for ``support`` + the skin over the cells as last built (the state
@@ -512,8 +548,9 @@ class VerletList:
 
     def complete(self, support: float) -> bool:
         """:meth:`valid`, and every row fitted: each pair within the support is listed (a row
-        that did not fit is searched through the cells instead)."""
-        return self.valid(support) and self.spills == 0
+        that did not fit is searched through the cells instead), and with the pair format each
+        pair has its slot."""
+        return self.valid(support) and self.spills == 0 and self.pair_spills == 0
 
     def search_range(self, support: float) -> int:
         """Cells each side for a particle whose row did not fit (the cells are as old as the

@@ -101,6 +101,31 @@ def env_threads() -> int | None:
     return env_int("TAISPH_THREADS", os.environ.get("TAISPH_THREADS"), 1, 1024)
 
 
+def cpu_threads() -> int:
+    """The CPU threads of the running Taichi runtime (1 where its loops are serial)."""
+    if serial_loops():
+        return 1
+    return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
+
+
+# Taichi's CPU back end splits a parallel loop into one contiguous range per thread of at least
+# 512 iterations (its make_cpu_multithreaded_range_for pass; ti.loop_config(block_dim=...) does
+# not change that): a loop of 256 iterations runs on one thread.
+CPU_LOOP_MIN_RANGE = 512
+
+
+def loop_chunks(n: int, least: int = 256) -> int:
+    """How many chunks a reduction over ``n`` particles takes (a chunk an iteration of a parallel
+    loop, each reduced serially): ``least``, or on a CPU of several threads enough that Taichi
+    gives every thread a share (:data:`CPU_LOOP_MIN_RANGE` a thread); never more than ``n``.
+    Measured (2-D dam break, 2 threads, the fused step's forces + corrector + statistics loop):
+    with 256 chunks it ran on one thread."""
+    chunks = int(least)
+    if not serial_loops() and not on_gpu():
+        chunks = max(chunks, CPU_LOOP_MIN_RANGE * cpu_threads())
+    return max(1, min(chunks, int(n)))
+
+
 def serial_loops() -> bool:
     """True when the kernels run on one CPU thread (``TAISPH_THREADS=1``, as each MPI rank of a
     full node does, or a one-core machine). Their particle loops are then compiled serial, run
@@ -265,11 +290,12 @@ def native_pow() -> bool:
 
 def pair_lanes(real=None) -> int:
     """How many pairs the storing pass evaluates at once (WCSPH._store_lanes): 256 bits of them,
-    8 in f32 and 4 in f64, where the loops run serially (:func:`serial_loops`: one thread, every
-    MPI rank of a full node), which LLVM packs into SIMD instructions; 0 (row by row) in
-    Taichi's parallel loops, whose bodies it does not pack (measured: a lane pass took 2.9-4.5
-    ms there against 0.8-1.3 ms serially, benchmarks/lane_codegen.py), and on a GPU.
-    ``TAISPH_LANES`` overrides it (0: row by row)."""
+    8 in f32 and 4 in f64, on the CPU, which LLVM packs into SIMD instructions, serially or in
+    Taichi's parallel loops (the pair records are placed in blocks of ``lanes``,
+    :class:`taisph.scheme.PairStore`, so that a block's lanes lie at constant offsets from one
+    address; a flat layout was packed only in serial loops: benchmarks/lane_codegen.py); 0 (row
+    by row) on a GPU, where each thread takes one pair anyway. ``TAISPH_LANES`` overrides it
+    (0: row by row)."""
     env = os.environ.get("TAISPH_LANES")
     if env is not None:
         try:
@@ -279,7 +305,7 @@ def pair_lanes(real=None) -> int:
         if lanes < 0 or lanes > 64:
             raise bad("TAISPH_LANES", env, "an integer from 0 (row by row) to 64")
         return lanes
-    if not serial_loops():
+    if on_gpu():
         return 0
     return 4 if real == ti.f64 else 8
 

@@ -33,7 +33,7 @@ BIG = 1e30
 # indices into the stats field
 S_VMAX, S_AMAX, S_ACOUSTIC, S_HMIN, S_HMAX, S_BAD, S_BAD_INDEX, S_RHO_MIN, S_RHO_MAX, S_OUT = range(10)
 N_STATS = 10
-N_CHUNKS = 256  # particle chunks of the stats reduction
+N_CHUNKS = 256  # particle chunks of the stats reduction (at least; runtime.loop_chunks)
 BIG_ID = 2147483647
 
 
@@ -100,17 +100,33 @@ class FluidWallMask:
 class PairStore:
     """The scheme's record of each pair evaluated once (the force, then the terms' channels),
     one array per value over the lists' pair slots: a pass over the slots in lanes writes each
-    contiguously (what lets LLVM pack it into SIMD instructions). Placed by the lists when they
-    allocate (:meth:`VerletList.request_pairs`); slot 0 stays zero (j = i)."""
+    contiguously (what lets LLVM pack it into SIMD instructions). Placed by the lists at their
+    first build, for the pairs they then hold (:meth:`VerletList.allocate_pairs`); slot 0 stays
+    zero (j = i)."""
 
-    def __init__(self, width: int, dtype):
+    def __init__(self, width: int, dtype, block: int = 0):
         self.width, self.dtype = int(width), dtype
+        self.block = int(block)  # slots a block (0: one flat array)
         self.c = []
 
+    def slots_for(self, slots: int) -> int:
+        """``slots`` rounded up to a whole number of blocks."""
+        b = max(self.block, 1)
+        return (int(slots) + b - 1) // b * b
+
     def allocate(self, fb, slots: int) -> None:
+        """One array per value (one place() of several fields would interleave them). With lanes,
+        each array is placed in blocks of ``block`` slots (a dense of denses, the same 1-D
+        index): the lanes ``blk * block + l`` of a block then lie at constant offsets from one
+        address, which LLVM packs into SIMD stores in a parallel loop too (in a flat array it
+        cannot prove them adjacent there: benchmarks/lane_codegen.py)."""
         self.c = [ti.field(self.dtype) for _ in range(self.width)]
-        for f in self.c:  # (one place() of several fields would interleave them)
-            fb.dense(ti.i, slots).place(f)
+        slots = self.slots_for(slots)
+        for f in self.c:
+            if self.block > 1:
+                fb.dense(ti.i, slots // self.block).dense(ti.i, self.block).place(f)
+            else:
+                fb.dense(ti.i, slots).place(f)
 
     def bytes_per_slot(self) -> int:
         return self.width * (8 if self.dtype == ti.f64 else 4)
@@ -202,7 +218,7 @@ class WCSPH(rt_constants.RuntimeConstants):
         self.tmp_s = state._tmp_s
         self.tmp_v = state._tmp_v  # scratch of the re-ordering, free between steps
         self.shifting = params.shifting
-        self.n_chunks = min(N_CHUNKS, self.n)
+        self.n_chunks = runtime.loop_chunks(self.n, N_CHUNKS)
         self.chunk = (self.n + self.n_chunks - 1) // self.n_chunks
         self.chunk_stats = ti.field(real)
         self.chunk_bad_id = ti.field(ti.i32)
@@ -223,7 +239,11 @@ class WCSPH(rt_constants.RuntimeConstants):
         self.lanes = runtime.pair_lanes(real) if self.half_pairs else 0
         self.pairs = None
         if self.half_pairs:
-            self.pairs = PairStore(self.pair_width, real)
+            # in blocks of lanes for Taichi's parallel loops; flat where the loops are serial
+            # (LLVM packs the lanes there anyway, and the rows' reads of a flat array cost
+            # less: a 2-D f64 step on one thread 4.3-4.6 against 5.1-5.3 ms, kernel profiler)
+            block = 0 if runtime.serial_loops() else self.lanes
+            self.pairs = PairStore(self.pair_width, real, block)
             self.search.request_pairs(self.pairs, self.lanes)
         self.lane_type = ti.types.vector(max(self.lanes, 1), real)
         self.stats_host = None
@@ -544,7 +564,7 @@ class WCSPH(rt_constants.RuntimeConstants):
 
     @ti.func
     def _store_lanes(self, blk, cutoff):
-        """Slots ``1 + lanes * blk`` .. of the lists' pairs (:meth:`VerletList.link`): loads
+        """Slots ``lanes * blk`` .. of the lists' pairs (:meth:`VerletList.link`): loads
         ``lanes`` pairs into lane vectors, evaluates the same terms as the rows
         (:func:`taisph.physics.terms.evaluate` on lanes, its branches being selects) and
         stores them, so that LLVM packs the block into SIMD instructions (the force pass on
@@ -562,7 +582,7 @@ class WCSPH(rt_constants.RuntimeConstants):
         m_i, m_j = self.lane_type(0.0), self.lane_type(0.0)
         e_i, e_j = self.lane_type(0.0), self.lane_type(0.0)
         for l in ti.static(range(L)):
-            p = ti.min(1 + blk * L + l, n_own)  # past the end: the last pair again
+            p = ti.min(blk * L + l, n_own)  # past the end: the last pair again
             i = self.search.own_i[p]
             j = self.search.nbr[self.search.own_q[p]]
             d = self.cells.displacement(self.x[i], self.x[j])
@@ -603,11 +623,18 @@ class WCSPH(rt_constants.RuntimeConstants):
             x=xs, r=r, h=h_ij, gw=gw, v=vs, vv=vs, rho_i=rho_i, rho_j=rho_j, P_i=P_i, P_j=P_j,
             c_i=c_i, c_j=c_j, inv_d=inv_d, vdotg=vdotg, xdotg=xdotg, m_i=m_i, m_j=m_j,
             e_i=e_i, e_j=e_j), dim)
-        # every lane stored (slots past n_own are spare), each value's lanes side by side:
-        # conditional or interleaved stores would keep LLVM from packing the block
+        # every lane stored (slots past n_own are spare; slot 0 stays zero: j = i), each value's
+        # lanes side by side: conditional or interleaved stores would keep LLVM from packing
+        keep = [inside[l] if ti.static(l > 0) else inside[0] & (blk > 0)
+                for l in ti.static(range(L))]
         for k in ti.static(range(self.pair_width)):
             for l in ti.static(range(L)):
-                self.pairs.c[k][1 + blk * L + l] = ti.select(inside[l], out[k][l], 0.0)
+                self.pairs.c[k][blk * L + l] = ti.select(keep[l], out[k][l], 0.0)
+
+    @ti.func
+    def lane_blocks(self):
+        """The blocks of ``lanes`` slots that hold slots 0 .. n_own (:meth:`_store_lanes`)."""
+        return (self.search.n_own[None] + self.lanes) // self.lanes
 
     @ti.func
     def store_lanes_body(self, cutoff):
@@ -615,7 +642,7 @@ class WCSPH(rt_constants.RuntimeConstants):
         if ti.static(self.lanes > 0):
             if ti.static(runtime.serial_loops()):
                 ti.loop_config(serialize=True)
-            for blk in range((self.search.n_own[None] + self.lanes - 1) // self.lanes):
+            for blk in range(self.lane_blocks()):
                 self._store_lanes(blk, cutoff)
 
     @ti.func

@@ -55,17 +55,20 @@ def resolve_half_pairs(half_pairs, dim: int, rad_field: bool = False) -> bool:
     """Whether the force pass evaluates each fluid pair once (pair terms stored in the lists,
     see :meth:`WCSPH.forces_body`) or from both sides. The results are the same bit for bit
     either way. Default (None): once with one radius, where it is faster (docs/performance.md,
-    Performance), in 3-D only where the pairs are stored in SIMD lanes (the CPU,
-    :func:`runtime.pair_lanes`: a 3-D step 73 against 101 ms on one thread; row by row,
-    storing the terms of ~90 entries a row cost more memory traffic than it saved); from both
-    sides with mixed radii, whose rows are padded to the largest support (mixed_radius_rest,
-    measured: 2.5 against 3.0 M particle-steps/s)."""
+    Performance), in 3-D only where the loops are serial and the pairs stored in SIMD lanes
+    (one thread, each MPI rank: a 3-D step 73 against 101 ms on one thread). On Taichi's
+    threads the 3-D pairs are evaluated from both sides, to keep the memory: storing them (in
+    lanes) ran 2.14 against 1.46 M particle-steps/s in f32 and 1.57 against 1.39 in f64 on 2
+    threads, for about twice the memory (peak RSS 529-562 against 296-320 MiB in f32, 698-729
+    against 341-367 in f64; 3-D dam break, 248,378 particles, 2026-12-20,
+    docs/performance.md); ``half_pairs=True`` chooses speed. From both sides with mixed radii, whose rows are padded to the
+    largest support (mixed_radius_rest, measured: 2.5 against 3.0 M particle-steps/s)."""
     if half_pairs is None:
-        return not rad_field and (dim < 3 or runtime.pair_lanes() >= 4)
+        return not rad_field and (dim < 3 or (runtime.serial_loops() and runtime.pair_lanes() >= 4))
     if not isinstance(half_pairs, (bool, np.bool_)):
         raise bad("half_pairs", half_pairs,
                   "True, False or None (automatic: True with one radius, in 3-D where the "
-                  "pairs are stored in SIMD lanes)")
+                  "loops are serial)")
     return bool(half_pairs)
 
 
@@ -120,7 +123,7 @@ class Simulation(StepSchedule):
     ``neighbor_skin`` (default NEIGHBOR_SKIN = 0.2 of the kernel support) is the skin of the
     Verlet neighbour lists; 0 rebuilds them every step (the same results, bit for bit, only
     slower). ``half_pairs``: evaluate each fluid pair once and store its terms (None: with one
-    radius, in 3-D only where they are stored in SIMD lanes, see :func:`resolve_half_pairs`);
+    radius, in 3-D only where the loops are serial, see :func:`resolve_half_pairs`);
     the same results, bit for bit.
     ``watchdog``: True, False or a :class:`~taisph.watchdog.Watchdog`.
     ``terms``: pair terms of one's own (:class:`taisph.physics.terms.PairTerm`), added to the
@@ -511,8 +514,9 @@ class Simulation(StepSchedule):
         return out
 
     def bytes_per_particle(self) -> int:
-        """Bytes per particle of the allocated state fields (see :mod:`taisph.state`)."""
-        return self.state.bytes_per_particle()
+        """Bytes per particle of the allocated fields: the state (see :mod:`taisph.state`) and
+        the neighbour lists with their pair slots (:meth:`VerletList.bytes_allocated`)."""
+        return self.state.bytes_per_particle() + -(-self.neighbors.bytes_allocated() // self.n)
 
     @property
     def fields(self) -> list[str]:

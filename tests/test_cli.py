@@ -52,12 +52,14 @@ def test_bench_prints_and_writes_its_figure(tmp_path, capsys):
 
     out = tmp_path / "bench.csv"
     assert main(["bench", "--dim", "2", "--precision", "f32", "--steps", "6", "--csv", str(out)]) == 0
-    assert "particle_steps_per_s" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "particle_steps_per_s" in printed and "configuration:" in printed
     (row,) = list(csv.DictReader(out.open()))
     assert row["case"] == "dam_break_2d" and int(row["particles"]) == 23018
     assert int(row["fluid"]) == 20000 and float(row["particle_steps_per_s"]) > 1e4
     assert int(row["neighbor_rebuilds"]) >= 1  # the first evaluation builds the lists
     assert row["half_pairs"] == "True"  # 2-D: each fluid pair evaluated once
-    assert row["pair_lanes"] in ("0", "8")  # row by row (parallel loops) or SIMD lanes (serial)
+    assert row["pair_lanes"] == "8"  # f32 on the CPU: SIMD lanes, serial or parallel loops
+    assert int(row["threads"]) >= 1
     assert main(["bench", "--steps", "0"]) == 2 and "--steps=0" in capsys.readouterr().err
     assert main(["bench", "--threads", "0"]) == 2 and "--threads=0" in capsys.readouterr().err

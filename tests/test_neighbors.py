@@ -311,6 +311,33 @@ def test_pairs_evaluated_once_with_rows_that_do_not_fit():
     assert np.abs(out[0][0]).max() > 0
 
 
+def test_pairs_past_the_slots_are_evaluated_in_both_rows(monkeypatch):
+    """The pair slots are sized by the first build's pairs; a later build with more pairs than
+    slots gives the rest none (each row evaluates them, as for a wall): the same bits as slots
+    for all, and no fused step while it lasts (a row would read v_j as it is corrected)."""
+    import taisph.neighbors as nbm
+    from taisph.simulation import clear_pool
+
+    clear_pool()  # fresh lists, sized with the margins below
+    snaps = []
+    for margin, extra in ((nbm.PAIR_MARGIN, nbm.PAIR_EXTRA), (0.6, 0)):
+        monkeypatch.setattr(nbm, "PAIR_MARGIN", margin)
+        monkeypatch.setattr(nbm, "PAIR_EXTRA", extra)
+        sim = taisph.Simulation(_falling_block(), precision="f64", half_pairs=True)
+        sim.run(steps=30)
+        nl = sim.neighbors
+        if extra == 0:
+            assert nl.pair_spills > 0 and not nl.complete(sim.max_support)
+            assert int(nl.n_own.to_numpy()) == nl.pair_slots - nl.pair_pad
+        else:
+            assert nl.pair_spills == 0
+        snaps.append(sim.snapshot())
+        kept = sim  # (not closed: a closed Simulation's lists would serve the next one)
+    for k in ("x", "v", "rho", "p", "a"):
+        np.testing.assert_array_equal(snaps[0][k], snaps[1][k])
+    assert kept.neighbor_rebuilds > 1
+
+
 @pytest.mark.parametrize("bad_value", ["yes", 1, 0.5])
 def test_bad_half_pairs_is_refused(bad_value):
     with pytest.raises(taisph.TaisphError, match="half_pairs"):

@@ -82,15 +82,17 @@ def test_import_starts_no_taichi_runtime():
 
 
 def test_pair_lanes_follow_the_loops_and_refuse_a_bad_override(monkeypatch):
-    """SIMD lanes (8 in f32, 4 in f64) where the loops run serially, row by row (0) in
-    parallel loops; TAISPH_LANES overrides, and a bad value is a clear error naming it."""
+    """SIMD lanes (8 in f32, 4 in f64) on the CPU, in serial and in parallel loops alike (the
+    pair records in blocks of lanes); TAISPH_LANES overrides, and a bad value is a clear error
+    naming it."""
     import pytest
     import taichi as ti
 
     monkeypatch.delenv("TAISPH_LANES", raising=False)
-    taisph.Simulation(taisph.scenes.dam_break(dx=0.1), precision="f32")  # a runtime
-    want = {ti.f32: 8, ti.f64: 4} if runtime.serial_loops() else {ti.f32: 0, ti.f64: 0}
-    for real, n in want.items():
+    sim = taisph.Simulation(taisph.scenes.dam_break(dx=0.1), precision="f32")  # a runtime
+    assert sim.solver.lanes == 8  # (their records in blocks of 8 where the loops are parallel)
+    assert sim.solver.pairs.block == (0 if runtime.serial_loops() else 8)
+    for real, n in {ti.f32: 8, ti.f64: 4}.items():
         assert runtime.pair_lanes(real) == n
     monkeypatch.setenv("TAISPH_LANES", "2")
     assert runtime.pair_lanes(ti.f32) == 2

@@ -100,12 +100,17 @@ def test_only_needed_fields_are_allocated():
     assert {"e", "de", "rad"} <= set(gas.fields) and "drho" not in gas.fields
     assert "m" not in gas.fields  # equal masses: scalar even with radvary
     assert "e" in gas.snapshot()
-    assert tank.bytes_per_particle() > 0
     # f32, 2-D water: x v a a_prev (4 x 2 x 4) + rho p drho drho_prev (4 x 4) + kind 1 + id 4
-    assert tank.bytes_per_particle() == 32 + 16 + 1 + 4
-    # the same scene in f64 costs twice the floats
+    assert tank.state.bytes_per_particle() == 32 + 16 + 1 + 4
+    # bytes_per_particle() adds the neighbour lists: an index and a link per entry, and per
+    # pair slot its row, entry and the scheme's values (2-D water: F_ij and drho_ij)
+    nl = tank.neighbors
+    assert nl.pair_slots >= int(nl.n_own.to_numpy()) + nl.pair_pad
+    lists = 8 * nl.capacity + 4 * tank.n + nl.pair_slots * (8 + 4 * tank.solver.pair_width)
+    assert tank.bytes_per_particle() == 53 + -(-lists // tank.n)
+    # the same scene in f64 costs twice the floats (a new runtime: tank is gone after this)
     tank64 = taisph.Simulation(taisph.scenes.dam_break(dim=2, dx=0.1), precision="f64")
-    assert tank64.bytes_per_particle() == 64 + 32 + 1 + 4
+    assert tank64.state.bytes_per_particle() == 64 + 32 + 1 + 4
 
 
 def test_simulation_from_older_runtime_refuses():

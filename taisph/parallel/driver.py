@@ -815,7 +815,9 @@ class DistributedSimulation(StepSchedule):
                 "bytes_sent": self.bytes_sent}
 
     def bytes_per_particle(self) -> int:
-        return self.local.state.bytes_per_particle()
+        """This rank's bytes per slot of its state and its neighbour lists."""
+        loc = self.local
+        return loc.state.bytes_per_particle() + -(-loc.neighbors.bytes_allocated() // loc.state.n)
 
     @property
     def fields(self) -> list[str]:
