@@ -3,12 +3,15 @@
 one sitting (the before/after table of a change that must not cost speed):
 
     python benchmarks/ab_rows.py TREE_BEFORE TREE_AFTER [--dim 2] [--steps 500] [--repeat 3]
+        [--only "f32 1 thread" ...] [--abba]
 
 Each TREE is a directory holding ``taisph`` and ``benchmarks/peers/run_peers.py`` (a ``git
 worktree`` of a commit); each row (f32/f64 on 1 thread, on all cores as Taichi threads, on
 ``--ranks`` MPI ranks) runs as in run_peers, in a fresh process, the trees taking turns within
 each repeat. Prints the median rate (M particle-steps/s) per tree and row and the ratio of each
-tree to the first.
+tree to the first, and the median of the per-repeat ratios (the pairs of runs minutes apart on a
+shared machine). ``--abba``: each repeat runs the trees forwards, then backwards (A B B A),
+against a drift of the machine's speed within a repeat.
 """
 import argparse
 import importlib.util
@@ -37,6 +40,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--ranks", type=int, default=os.cpu_count())
     ap.add_argument("--out", type=Path, default=None, help="JSON of every measurement")
+    ap.add_argument("--only", nargs="+", default=None, help="rows whose name holds one of these")
+    ap.add_argument("--abba", action="store_true", help="each repeat forwards then backwards")
     a = ap.parse_args(argv)
     steps = a.steps or (500 if a.dim == 2 else 40)
     dx = a.dx or (0.01 if a.dim == 2 else 1 / 37)
@@ -44,21 +49,29 @@ def main(argv=None):
     rows = [("f32 1 thread", "f32", 1, 1), ("f64 1 thread", "f64", 1, 1),
             (f"f32 {a.ranks} ranks", "f32", a.ranks, None), (f"f64 {a.ranks} ranks", "f64", a.ranks, None),
             (f"f32 {os.cpu_count()} threads", "f32", 1, None), (f"f64 {os.cpu_count()} threads", "f64", 1, None)]
+    if a.only:
+        rows = [r for r in rows if any(o in r[0] for o in a.only)]
     got = {(str(t), r[0]): [] for t in a.trees for r in rows}
+    order = list(zip(a.trees, mods))
+    if a.abba:
+        order = order + order[::-1]
     for rep in range(a.repeat):
         for name, prec, ranks, threads in rows:
-            for tree, mod in zip(a.trees, mods):
+            for tree, mod in order:
                 res = mod.run_taisph(dx, steps, prec, a.dim, ranks=ranks, threads=threads)
                 got[(str(tree), name)].append(res["rate"] / 1e6)
                 print(f"repeat {rep + 1} {tree}: taisph {name}: {res['rate'] / 1e6:.3f} M "
                       f"(peak RSS {res['peak_rss_mib']:.0f} MiB)", flush=True)
     print(f"\nmedians of {a.repeat} interleaved repeats, {a.dim}-D dam break dx={dx:.4g}, {steps} steps")
-    print("| row | " + " | ".join(str(t) for t in a.trees) + " | ratio |")
-    print("|---|" + "---|" * (len(a.trees) + 1))
+    print("| row | " + " | ".join(str(t) for t in a.trees) + " | ratio | paired ratio |")
+    print("|---|" + "---|" * (len(a.trees) + 2))
     for name, *_ in rows:
-        med = [statistics.median(got[(str(t), name)]) for t in a.trees]
+        runs = [got[(str(t), name)] for t in a.trees]
+        med = [statistics.median(r) for r in runs]
         ratio = " / ".join(f"{m / med[0]:.3f}" for m in med[1:])
-        print(f"| {name} | " + " | ".join(f"{m:.2f}" for m in med) + f" | {ratio} |")
+        paired = " / ".join(f"{statistics.median([y / x for x, y in zip(runs[0], r)]):.3f}"
+                            for r in runs[1:])
+        print(f"| {name} | " + " | ".join(f"{m:.2f}" for m in med) + f" | {ratio} | {paired} |")
     if a.out:
         a.out.write_text(json.dumps({f"{t}|{n}": v for (t, n), v in got.items()}, indent=1))
 
