@@ -60,7 +60,7 @@ def checkpoint_cost(precision, out):
     resume_s = time.perf_counter() - t
     size = path.stat().st_size
     return {"precision": precision, "particles": sim.n, "fields": sim.fields, "bytes": size,
-            "bytes_per_particle": size / sim.n, "state_bytes_per_particle": sim.bytes_per_particle(),
+            "bytes_per_particle": size / sim.n, "state_bytes_per_particle": sim.state.bytes_per_particle(),
             "write_seconds_median": float(np.median(times)), "read_verify_seconds": read_s,
             "from_checkpoint_seconds": resume_s}
 

@@ -11,10 +11,13 @@ are computed five ways, each timed as the median (and minimum) of ``--launches``
 - ``lanes serial``: ``--lanes`` pairs an iteration, component by component in lane vectors, the
   branches as selects, each term's lanes stored side by side, in a serialized loop;
 - ``lanes parallel``: the same body in a parallel loop over ``--threads`` threads;
-- ``lanes chunked``: a parallel loop over one chunk a thread, each a serial loop over blocks;
+- ``lanes chunked``: a parallel loop over one chunk a thread, each a serial loop over blocks
+  (a loop of ``--threads`` iterations: Taichi runs it on one thread, see
+  ``taisph.runtime.loop_chunks``; it shows whether a serial loop inside a parallel body packs);
 - ``blocked lanes parallel``: the parallel loop again, with the pair indices and the outputs
   placed in blocks of ``--lanes`` (``ti.root.dense(ti.i, n / L).dense(ti.i, L)``: the same 1-D
-  index), as taisph's ``PairStore`` places them where the loops are parallel.
+  index), as taisph's ``PairStore`` places the pair values where the loops are parallel (its
+  pair indices stay flat).
 
 On this project's 2-core VM (2026-12-15, a shared machine): with --threads 1, scalar 3.6-4.6
 ms, lanes serial 0.81-1.32 ms, lanes parallel 2.9-4.5 ms; with --threads 2, 3.0, 0.82 and 1.68

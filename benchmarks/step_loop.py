@@ -4,9 +4,8 @@
     python benchmarks/step_loop.py [--dim 2] [--dx 0.01] [--precision f32] [--steps 100] [--repeat 7]
 
 The two take turns on the same Simulation (the 2-D dam break by default), ``--steps`` steps each
-time, ``--repeat`` times; prints the median seconds a step of each and their ratio, and the
-median of one ``step()`` call's overhead outside its kernels (``Simulation.step`` wall time
-minus the fused kernel, from Taichi's profiler when ``TAISPH_PROFILE=1``, else not shown).
+time, ``--repeat`` times; prints the median milliseconds a step of each and the median of the
+per-turn ratios (loop / run).
 """
 import argparse
 import statistics

@@ -434,7 +434,7 @@ class VerletList:
         holds it in slot p (j's id below i's: the terms are read back with their antisymmetric
         parts negated), ``-1`` where row i evaluates the pair when it sums (j a wall: the
         storing pass then reads no wall, so it may run beside the wall pass; or j's row did
-        not fit). Row j holds i: both are fluid and the cutoff is one for all."""
+        not fit; or no pair slot was left, :meth:`allocate_pairs`). Row j holds i: both are fluid and the cutoff is one for all."""
         total = int(self._link_rows())
         if self.own_i is None:  # the first build: the slots for its pairs and a margin
             self.allocate_pairs(int(PAIR_MARGIN * total) + PAIR_EXTRA)

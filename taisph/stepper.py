@@ -184,6 +184,13 @@ class StepSchedule:
                           f"{self.neighbors.capacity} entries at the start); they use the slower "
                           "cell search", RuntimeWarning, stacklevel=3)
         self.neighbor_spills = spills
+        nl = self.neighbors
+        if getattr(nl, "pair_spills", 0) and not getattr(self, "_pair_spills_warned", False):
+            self._pair_spills_warned = True
+            warnings.warn(f"taisph: {nl.pair_spills} fluid pairs have no pair slot (allocated "
+                          f"{nl.pair_slots} at the start, for 1.5 x the pairs then); both of their "
+                          "rows evaluate them and the steps run as separate kernels (the same "
+                          "results, slower)", RuntimeWarning, stacklevel=3)
         self.neighbor_rebuilds += 1
 
     def evaluate(self) -> None:

@@ -12,7 +12,7 @@ domain on non-periodic axes. On the first
 
 the run stops (:class:`~taisph.SimulationDiverged`). The watchdog keeps a copy of the state on the
 device every ``backup_every`` steps (one copy kernel; as many bytes as the state,
-``Simulation.bytes_per_particle() * n``) and the time steps taken since; the solver being deterministic,
+``sim.state.bytes_per_particle() * n``) and the time steps taken since; the solver being deterministic,
 replaying those steps from the copy rebuilds the state of the step before the failure exactly
 (the *last good state*). The simulation is left in that state, it is written as a checkpoint
 when ``save_to`` is set, and the diagnosis names the particle, where it was, the step, and which

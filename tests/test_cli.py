@@ -1,4 +1,5 @@
 """The taisph command: list, run (snapshots, run.json, PNG), bad arguments."""
+import os
 import json
 
 import numpy as np
@@ -59,7 +60,8 @@ def test_bench_prints_and_writes_its_figure(tmp_path, capsys):
     assert int(row["fluid"]) == 20000 and float(row["particle_steps_per_s"]) > 1e4
     assert int(row["neighbor_rebuilds"]) >= 1  # the first evaluation builds the lists
     assert row["half_pairs"] == "True"  # 2-D: each fluid pair evaluated once
-    assert row["pair_lanes"] == "8"  # f32 on the CPU: SIMD lanes, serial or parallel loops
+    # f32 on the CPU: 8 SIMD lanes, serial or parallel loops (unless TAISPH_LANES says otherwise)
+    assert row["pair_lanes"] == os.environ.get("TAISPH_LANES", "8")
     assert int(row["threads"]) >= 1
     assert main(["bench", "--steps", "0"]) == 2 and "--steps=0" in capsys.readouterr().err
     assert main(["bench", "--threads", "0"]) == 2 and "--threads=0" in capsys.readouterr().err

@@ -229,8 +229,8 @@ def _energy_viscous_box():
 def test_pairs_evaluated_once_equal_both_sides(make, monkeypatch):
     """Each fluid pair evaluated once, its terms stored and read back with the antisymmetric
     ones negated, gives the run of evaluating the pair from both sides bit for bit: the pairs
-    stored row by row (0: parallel loops), in SIMD lanes (4: serial loops in f64), or 3 at a
-    time (partial blocks). (The both-sided run does not depend on the lanes: it is made once.)"""
+    stored row by row (0: the GPU's way), in SIMD lanes (4: f64 on the CPU; in blocks where the
+    loops are parallel, flat where serial), or 3 at a time (partial blocks). (The both-sided run does not depend on the lanes: it is made once.)"""
     monkeypatch.setenv("TAISPH_LANES", "0")
     sim = taisph.Simulation(make(), precision="f64", half_pairs=False)
     assert sim.solver.half_pairs is False
@@ -324,14 +324,21 @@ def test_pairs_past_the_slots_are_evaluated_in_both_rows(monkeypatch):
     for margin, extra in ((nbm.PAIR_MARGIN, nbm.PAIR_EXTRA), (0.6, 0)):
         monkeypatch.setattr(nbm, "PAIR_MARGIN", margin)
         monkeypatch.setattr(nbm, "PAIR_EXTRA", extra)
-        sim = taisph.Simulation(_falling_block(), precision="f64", half_pairs=True)
+        if extra == 0:
+            with pytest.warns(RuntimeWarning, match="have no pair slot"):
+                sim = taisph.Simulation(_falling_block(), precision="f64", half_pairs=True)
+        else:
+            sim = taisph.Simulation(_falling_block(), precision="f64", half_pairs=True)
+        fused = []
+        sim._fused, original = (lambda h: (fused.append(h), original(h))[1]), sim._fused
         sim.run(steps=30)
         nl = sim.neighbors
         if extra == 0:
+            assert not fused  # every step as separate kernels
             assert nl.pair_spills > 0 and not nl.complete(sim.max_support)
             assert int(nl.n_own.to_numpy()) == nl.pair_slots - nl.pair_pad
         else:
-            assert nl.pair_spills == 0
+            assert nl.pair_spills == 0 and fused
         snaps.append(sim.snapshot())
         kept = sim  # (not closed: a closed Simulation's lists would serve the next one)
     for k in ("x", "v", "rho", "p", "a"):
