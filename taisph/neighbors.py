@@ -361,8 +361,7 @@ class VerletList:
         the slots are evaluated in both rows (:meth:`link`: exact, the lists then count as
         incomplete)."""
         fb = ti.FieldsBuilder()
-        self.pair_slots = self.pairs.slots_for(int(max(pairs, 1)) + self.pair_pad)
-        self.pairs.allocate(fb, self.pair_slots)
+        self.pair_slots = self.pairs.allocate(fb, int(max(pairs, 1)) + self.pair_pad)
         self.own_i = ti.field(ti.i32)
         self.own_q = ti.field(ti.i32)
         fb.dense(ti.i, self.pair_slots).place(self.own_i, self.own_q)

@@ -109,24 +109,22 @@ class PairStore:
         self.block = int(block)  # slots a block (0: one flat array)
         self.c = []
 
-    def slots_for(self, slots: int) -> int:
-        """``slots`` rounded up to a whole number of blocks."""
-        b = max(self.block, 1)
-        return (int(slots) + b - 1) // b * b
-
-    def allocate(self, fb, slots: int) -> None:
+    def allocate(self, fb, slots: int) -> int:
         """One array per value (one place() of several fields would interleave them). With lanes,
         each array is placed in blocks of ``block`` slots (a dense of denses, the same 1-D
         index): the lanes ``blk * block + l`` of a block then lie at constant offsets from one
         address, which LLVM packs into SIMD stores in a parallel loop too (in a flat array it
-        cannot prove them adjacent there: benchmarks/lane_codegen.py)."""
+        cannot prove them adjacent there: benchmarks/lane_codegen.py). Returns the slots placed
+        (``slots`` rounded up to a whole number of blocks)."""
         self.c = [ti.field(self.dtype) for _ in range(self.width)]
-        slots = self.slots_for(slots)
+        b = max(self.block, 1)
+        slots = (int(slots) + b - 1) // b * b
         for f in self.c:
             if self.block > 1:
                 fb.dense(ti.i, slots // self.block).dense(ti.i, self.block).place(f)
             else:
                 fb.dense(ti.i, slots).place(f)
+        return slots
 
     def bytes_per_slot(self) -> int:
         return self.width * (8 if self.dtype == ti.f64 else 4)

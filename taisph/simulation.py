@@ -513,11 +513,6 @@ class Simulation(StepSchedule):
         out["step"] = np.int64(self.step_count)
         return out
 
-    def bytes_per_particle(self) -> int:
-        """Bytes per particle of the allocated fields: the state (see :mod:`taisph.state`) and
-        the neighbour lists with their pair slots (:meth:`VerletList.bytes_allocated`)."""
-        return self.state.bytes_per_particle() + -(-self.neighbors.bytes_allocated() // self.n)
-
     @property
     def fields(self) -> list[str]:
         """Names of the allocated per-particle state fields."""

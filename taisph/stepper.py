@@ -122,6 +122,12 @@ class StepSchedule:
     def _diagnose(self, pid):
         return self.guard.terms(self, pid)
 
+    def bytes_per_particle(self) -> int:
+        """Bytes per particle (per slot of this rank, under MPI) of the allocated fields: the
+        state (see :mod:`taisph.state`) and the neighbour lists with their pair slots
+        (:meth:`VerletList.bytes_allocated`)."""
+        return self.state.bytes_per_particle() + -(-self.neighbors.bytes_allocated() // self.state.n)
+
     # ------------------------------------------------------------------ the step
     def step(self, dt: float | None = None) -> float:
         """Advance one time step (the adaptive or fixed dt, or ``dt``); returns the dt used."""
@@ -178,15 +184,15 @@ class StepSchedule:
         self.cells.build()
         self._permute()
         self._lists_rebuilt()
-        spills = self.neighbors.build(self.max_support)
+        nl = self.neighbors
+        had_pair_spills = nl.pair_spills
+        spills = nl.build(self.max_support)
         if spills and not self.neighbor_spills:
             warnings.warn(f"taisph: {spills} particles do not fit the neighbour lists (allocated "
                           f"{self.neighbors.capacity} entries at the start); they use the slower "
                           "cell search", RuntimeWarning, stacklevel=3)
         self.neighbor_spills = spills
-        nl = self.neighbors
-        if getattr(nl, "pair_spills", 0) and not getattr(self, "_pair_spills_warned", False):
-            self._pair_spills_warned = True
+        if nl.pair_spills and not had_pair_spills:
             warnings.warn(f"taisph: {nl.pair_spills} fluid pairs have no pair slot (allocated "
                           f"{nl.pair_slots} at the start, for 1.5 x the pairs then); both of their "
                           "rows evaluate them and the steps run as separate kernels (the same "

@@ -814,11 +814,6 @@ class DistributedSimulation(StepSchedule):
                 "ghost_values_per_particle": L.values_per_particle(self.ghost_msg),
                 "bytes_sent": self.bytes_sent}
 
-    def bytes_per_particle(self) -> int:
-        """This rank's bytes per slot of its state and its neighbour lists."""
-        loc = self.local
-        return loc.state.bytes_per_particle() + -(-loc.neighbors.bytes_allocated() // loc.state.n)
-
     @property
     def fields(self) -> list[str]:
         return self.local.state.field_names
