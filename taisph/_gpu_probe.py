@@ -5,16 +5,19 @@ import sys
 
 import taichi as ti
 
-ti.init(arch=getattr(ti, sys.argv[1]), log_level=ti.ERROR)
-print("ARCH=" + str(ti.lang.impl.current_cfg().arch).split(".")[-1], flush=True)
-f = ti.field(ti.f64, shape=2)
+def main() -> None:
+    ti.init(arch=getattr(ti, sys.argv[1]), log_level=ti.ERROR)
+    print("ARCH=" + str(ti.lang.impl.current_cfg().arch).split(".")[-1], flush=True)
+    f = ti.field(ti.f64, shape=2)
+
+    @ti.kernel
+    def third():
+        for i in range(2):
+            f[i] = ti.f64(1.0) / ti.f64(3.0) + i
+
+    third()
+    print("F64=" + str(abs(f[1] - 4.0 / 3.0) < 1e-15), flush=True)
 
 
-@ti.kernel
-def third():
-    for i in range(2):
-        f[i] = ti.f64(1.0) / ti.f64(3.0) + i
-
-
-third()
-print("F64=" + str(abs(f[1] - 4.0 / 3.0) < 1e-15), flush=True)
+if __name__ == "__main__":  # (nothing runs at import)
+    main()
