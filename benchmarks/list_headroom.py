@@ -12,7 +12,8 @@ build's, the most rows and pairs that did not fit at a rebuild (``most_rows_spil
 spills understates the ratio), and the first build's entries and pairs per particle (f64; one
 thread stores the pairs). Under mpiexec each rank's lists are followed apart (a rank's lists are sized again when
 its slab's state is reallocated: each list object counts from its own first build), and the
-line gives the largest ratio over the ranks.
+line gives the largest ratio over the ranks, and each rank's reallocations for lists that
+did not fit (``list_reallocations``) and its rows and pairs past the lists at the end.
 """
 import json
 import os
@@ -57,6 +58,7 @@ def main():
         sim.run(t_end=t_end)
         mine = list(counts.values())
         every = sim.comm.gather(mine, root=0)
+        infos = sim.comm.gather(sim.decomposition(), root=0)
         if not sim.is_root:
             return
         lists = [v for part in every for v in part]
@@ -65,7 +67,9 @@ def main():
                           "lists": len(lists), "rebuilds": max(len(v["entries"]) for v in lists),
                           "entries_max_over_first": e, "pairs_max_over_first": p,
                           "most_rows_spilled": max(v["spills"] for v in lists),
-                          "most_pairs_spilled": max(v["pair_spills"] for v in lists)}))
+                          "most_pairs_spilled": max(v["pair_spills"] for v in lists),
+                          "list_reallocations": [i["list_reallocations"] for i in infos],
+                          "spills_at_end": [i["list_spills"] for i in infos]}))
         return
     sim = taisph.Simulation(scene, precision="f64")
     sim.run(t_end=t_end)

@@ -325,6 +325,10 @@ class VerletList:
         self.pair_slots = 0
         self.pair_spills = 0  # pairs of the last build past the slots (evaluated in both rows)
         self._pair_tree = None
+        self.counted = self.pairs_counted = 0  # entries and fluid pairs the last build counted
+        # the least entries and pair slots the first build allocates (a rank's share of the
+        # lists of all ranks: DistributedSimulation._lists_outgrown)
+        self.least_entries = self.least_pairs = 0
 
     def request_pairs(self, storage, lanes: int = 0) -> None:
         """The "each pair once" format (:meth:`link`), for a scheme that evaluates each pair
@@ -446,8 +450,9 @@ class VerletList:
         storing pass then reads no wall, so it may run beside the wall pass; or j's row did
         not fit; or no pair slot was left, :meth:`allocate_pairs`). Row j holds i: both are fluid and the cutoff is one for all."""
         total = int(self._link_rows())
+        self.pairs_counted = total
         if self.own_i is None:  # the first build: the slots for its pairs and a margin
-            self.allocate_pairs(int(self.pair_margin * total) + PAIR_EXTRA)
+            self.allocate_pairs(max(int(self.pair_margin * total), self.least_pairs) + PAIR_EXTRA)
         last = self.pair_slots - self.pair_pad  # the lane pass writes up to lanes slots past
         self.pair_spills = max(0, total - last)
         self._link_slots(last)
@@ -533,12 +538,14 @@ class VerletList:
         """Rebuild every row for ``support`` + the skin over the cells as last built (the state
         ordered by them); returns the number of particles that did not fit (they use the cell
         search). The first build allocates ``list_margin`` times the entries it counts (room for
-        compression; ``LIST_MARGIN``, on ranks ``RANK_LIST_MARGIN``)."""
+        compression; ``LIST_MARGIN``, on ranks ``RANK_LIST_MARGIN``), and at least
+        ``least_entries``."""
         cutoff = support + self.skin_length
         ns = self.cells.search_range(cutoff)
         total = int(self.count_rows(ns, cutoff))
+        self.counted = total
         if self.nbr is None:
-            self.allocate(int(self.list_margin * total) + 1024)
+            self.allocate(max(int(self.list_margin * total), self.least_entries) + 1024)
         spills = int(self._fill(ns, cutoff))
         if self.pairs is not None:
             self.link()

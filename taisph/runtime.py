@@ -122,7 +122,7 @@ def loop_chunks(n: int, least: int = 256) -> int:
     with 256 chunks it ran on one thread."""
     chunks = int(least)
     if not serial_loops() and not on_gpu():
-        chunks = max(chunks, CPU_LOOP_MIN_RANGE * cpu_threads() * int(__import__("os").environ.get("XCH", "1")))
+        chunks = max(chunks, CPU_LOOP_MIN_RANGE * cpu_threads())
     return max(1, min(chunks, int(n)))
 
 

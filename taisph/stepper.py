@@ -108,6 +108,8 @@ class StepSchedule:
     def _lists_rebuilt(self) -> None:
         """After the state was re-ordered by cell (MPI: the tag -> slot map)."""
 
+    _spill_remedy = ""  # what the lists' overflow warnings add (MPI: they are sized again)
+
     # the watchdog's diagnosis (taisph.watchdog.handle_divergence); MPI: on the owner rank
     def _particle_row(self, pid):
         from .watchdog import particle_row
@@ -190,13 +192,13 @@ class StepSchedule:
         if spills and not self.neighbor_spills:
             warnings.warn(f"taisph: {spills} particles do not fit the neighbour lists (allocated "
                           f"{self.neighbors.capacity} entries at the start); they use the slower "
-                          "cell search", RuntimeWarning, stacklevel=3)
+                          f"cell search{self._spill_remedy}", RuntimeWarning, stacklevel=3)
         self.neighbor_spills = spills
         if nl.pair_spills and not had_pair_spills:
             warnings.warn(f"taisph: {nl.pair_spills} fluid pairs have no pair slot (allocated "
                           f"{nl.pair_slots} at the start, for {nl.pair_margin:g} x the pairs then); both of their "
                           "rows evaluate them and the steps run as separate kernels (the same "
-                          "results, slower)", RuntimeWarning, stacklevel=3)
+                          f"results, slower){self._spill_remedy}", RuntimeWarning, stacklevel=3)
         self.neighbor_rebuilds += 1
 
     def evaluate(self) -> None:

@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 import taisph
+from taisph import neighbors
 from taisph.parallel import DistributedSimulation
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent.parent / "demos"))
@@ -36,6 +37,8 @@ def make_case(name):
         return taisph.scenes.dam_break(dx=0.05)
     if name == "shifting":  # particle shifting across the cuts (periodic both ways)
         return taisph.scenes.taylor_green(n=24)
+    if name == "dam_break_tight_lists":  # lists that overflow at first (see main)
+        return taisph.scenes.dam_break(dx=0.05)
     if name == "dam_break_coarse":
         return taisph.scenes.dam_break(dx=0.1)
     if name == "dam_break_av_walls_normal":  # Pi_ij across the wall only, eq. (69)
@@ -63,6 +66,25 @@ def make_case(name):
             part["e"] = 1.0 + 9.0 * np.exp(-r2 / 0.01)
         return s
     raise SystemExit(f"unknown case {name}")
+
+
+def tighten_first_lists():
+    """The first local state's lists hold half of what they count (as on a slab of walls that
+    the water fills later), the next ones have the usual margins: the ranks must size them
+    again (DistributedSimulation._lists_outgrown)."""
+    allocate = DistributedSimulation._allocate
+    margins = neighbors.RANK_LIST_MARGIN, neighbors.RANK_PAIR_MARGIN
+
+    def first_tight(self, *args, **kw):
+        first = self.local is None
+        if first:
+            neighbors.RANK_LIST_MARGIN = neighbors.RANK_PAIR_MARGIN = 0.5
+        try:
+            return allocate(self, *args, **kw)
+        finally:
+            neighbors.RANK_LIST_MARGIN, neighbors.RANK_PAIR_MARGIN = margins
+
+    DistributedSimulation._allocate = first_tight
 
 
 FIELDS = ("x", "v", "a", "rho", "p", "rad", "m", "e")
@@ -254,6 +276,8 @@ def main():
     scene = make_case(case)
     t0 = time.perf_counter()
     capacity = float(sys.argv[5]) if len(sys.argv) > 5 else 1.4
+    if case == "dam_break_tight_lists":
+        tighten_first_lists()
     dist = DistributedSimulation(scene, precision=precision, capacity_factor=capacity,
                                  terms=make_terms(case))
     cuts0 = dist.slabs.cuts.tolist()

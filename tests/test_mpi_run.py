@@ -42,7 +42,8 @@ def run_mpi(args, timeout=240, ranks=2):
 
 @pytest.mark.parametrize("case,steps,capacity", [("dam_break", 300, 1.4), ("periodic", 150, 1.0),
                                                  ("shifting", 60, 1.4), ("own_term", 60, 1.4),
-                                                 ("dam_break_av_walls_normal", 150, 1.4)])
+                                                 ("dam_break_av_walls_normal", 150, 1.4),
+                                                 ("dam_break_tight_lists", 300, 1.4)])
 def test_two_ranks_equal_one_rank(case, steps, capacity, tmp_path):
     res = tmp_path / "result.json"
     run_mpi([sys.executable, str(HERE / "mpi_check.py"), case, str(steps), str(res), "f64",
@@ -53,6 +54,12 @@ def test_two_ranks_equal_one_rank(case, steps, capacity, tmp_path):
     for field, d in r["max_rel_diff"].items():
         assert d <= 1e-12, (field, d)  # round-off at most (in practice: bit for bit)
     infos = r["ranks_info"]
+    if case == "dam_break_tight_lists":  # the first lists overflowed (rows searched through
+        # the cells, pairs evaluated from both rows): each rank that spilled rebuilt its state at
+        # the next re-decomposition, and its new lists (sized then) fit
+        assert max(i["list_reallocations"] for i in infos) > 0
+        assert all(i["list_spills"] == [0, 0] for i in infos), infos
+        return  # (the cuts weighed the spilled rows by a guess until then)
     owned = [i["owned"] for i in infos]
     assert sum(owned) == r["n"] and min(owned) > 0.3 * r["n"]  # balanced, both ranks work
     assert all(i["ghosts"] > 0 and i["bytes_sent"] > 0 for i in infos)

@@ -57,7 +57,7 @@ from pathlib import Path
 import numpy as np
 import taichi as ti
 
-from .. import runtime
+from .. import neighbors as lists, runtime
 from ..errors import TaisphError, bad
 from ..integrate import make_fused_step
 from ..kernels import make_kernel, max_support
@@ -349,6 +349,8 @@ class DistributedSimulation(StepSchedule):
         self._dt_warned = False
         self.neighbor_rebuilds = self.neighbor_spills = 0
         self.rebuilds, self.migrated, self.bytes_sent, self.reallocations = 0, 0, 0, 0
+        self.list_reallocations = 0  # of them, for lists that did not fit (_lists_outgrown)
+        self._list_share = (0, 0)  # a rank's share of all lists (entries, pairs) x the margins
         self.exchange_seconds = 0.0  # forward exchanges and re-decompositions
         self.reduce_seconds = 0.0  # the reduction of the time-step statistics
         if _restart is None:
@@ -430,16 +432,42 @@ class DistributedSimulation(StepSchedule):
         rows = np.where(kind == FLUID, rows, WALL_ROW_WEIGHT * rows)
         return (ROW_BASE * typical + rows) / ((1.0 + ROW_BASE) * typical)
 
+    def _lists_outgrown(self) -> bool:
+        """Whether this rank's lists should be sized again (collective: every rank calls it in
+        :meth:`_rebuild`). A rank's lists are sized at their first build, when its slab may
+        hold only walls, whose rows list only fluid: on the 3-D dam break the water that flowed
+        in later overflowed them (docs/performance.md). So the lists are outgrown where the
+        last build had rows or pairs past them (they ran on the exact but slower paths), or
+        where they hold fewer entries or pair slots than an even share of what all ranks'
+        lists counted; the re-decomposition then rebuilds the local state, and the new lists
+        get at least the margin times that share (``least_entries``, ``least_pairs``)."""
+        nl = self.local.neighbors
+        if nl.stale:  # (just restored or re-loaded: nothing counted for this state)
+            share = np.zeros(2)
+        else:
+            share = np.array([nl.counted, nl.pairs_counted], np.float64)
+        self.comm.Allreduce(share.copy(), share)
+        share /= self.size
+        self._list_share = (int(lists.RANK_LIST_MARGIN * share[0]),
+                            int(lists.RANK_PAIR_MARGIN * share[1]))
+        if nl.stale or share[0] == 0:
+            return False
+        short = nl.capacity < share[0] or (nl.pairs is not None and nl.pair_slots < share[1])
+        return bool(nl.spills or nl.pair_spills or short)
+
     def _ghost_width(self) -> float:
         return ghost_layer_width(self.passes, self.max_support, self.skin)
 
-    def _allocate(self, needed: int):
+    def _allocate(self, needed: int, keep: bool = False):
         """(Re)build the local state with room for ``needed`` particles and some slack; growing
         recompiles the kernels (the capacity is a compile-time size), so it grows by 25 % at
-        least."""
+        least. ``keep``: the same capacity (the lists outgrew their entries, not the state)."""
         factor = self._capacity_factor
         if self.local is not None:
             factor = max(factor, 1.25)
+            if keep:
+                needed, factor = self.local.cap, 1.0
+                self.list_reallocations += 1
             self.local.destroy()
             self.reallocations += 1
         if self._mirror is not None:  # the watchdog's copy of the old local state
@@ -453,6 +481,7 @@ class DistributedSimulation(StepSchedule):
                             self.ghost_msg,  # the one-process grid: same origin, same cell size
                             self.list_skin * self._initial_max_support, self.half_pairs,
                             self.terms, self.watchdog.density_bounds(self.params))
+        self.local.neighbors.least_entries, self.local.neighbors.least_pairs = self._list_share
 
     def _pull_owned(self) -> dict:
         """The owned particles' migration message; and "_rows", their neighbour-list entries,
@@ -526,8 +555,11 @@ class DistributedSimulation(StepSchedule):
             ghosts.append(got[s])
             start += k
         n_local = start
+        outgrown = self.local is not None and self._lists_outgrown()
         if self.local is None or n_local > self.local.cap:
             self._allocate(n_local)
+        elif outgrown:
+            self._allocate(n_local, keep=True)
         cap = self.local.cap
         d = self.layout.dim
         arr = {
@@ -633,6 +665,8 @@ class DistributedSimulation(StepSchedule):
 
     def _lists_rebuilt(self) -> None:
         self.local.update_where()
+
+    _spill_remedy = "; this rank sizes them again at its next re-decomposition"
 
     def _reduce(self, st):
         vec = np.array([st[k] for k in _MAX_STATS] + [-st[k] for k in _MIN_STATS])
@@ -850,6 +884,9 @@ class DistributedSimulation(StepSchedule):
                 "ghost_width": self.slabs.ghost_width, "rebuilds": self.rebuilds,
                 "owned": self.n_owned, "ghosts": self.n_ghost, "migrated": self.migrated,
                 "capacity": self.local.cap, "reallocations": self.reallocations,
+                "list_reallocations": self.list_reallocations,
+                "list_entries": self.local.neighbors.capacity,
+                "list_spills": [self.local.neighbors.spills, self.local.neighbors.pair_spills],
                 "ghost_values_per_particle": L.values_per_particle(self.ghost_msg),
                 "bytes_sent": self.bytes_sent}
 
