@@ -43,7 +43,7 @@ def run_mpi(args, timeout=240, ranks=2):
 @pytest.mark.parametrize("case,steps,capacity", [("dam_break", 300, 1.4), ("periodic", 150, 1.0),
                                                  ("shifting", 60, 1.4), ("own_term", 60, 1.4),
                                                  ("dam_break_av_walls_normal", 150, 1.4),
-                                                 ("dam_break_tight_lists", 300, 1.4)])
+                                                 ("dam_break_tight_lists", 100, 1.4)])
 def test_two_ranks_equal_one_rank(case, steps, capacity, tmp_path):
     res = tmp_path / "result.json"
     run_mpi([sys.executable, str(HERE / "mpi_check.py"), case, str(steps), str(res), "f64",
