@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Two checkouts' one-thread rows at the same time, one on each core, swapping cores each repeat:
 on a shared machine whose speed drifts by tens of percent within a minute, two runs side by side
-see the same drift, so their ratio is steadier than that of runs taken in turn (ab_rows.py).
+see the same drift in time (not the two cores' own differences: measured on this 2-core VM,
+2026-12-21, 389a1d0 against main with eq. (33) off, f64, the 6 pairs still spread 0.86-1.24).
 
     python benchmarks/ab_concurrent.py TREE_A TREE_B [--dim 2] [--precision f64] [--repeat 6]
 
