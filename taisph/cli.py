@@ -5,11 +5,8 @@ Every bad argument ends with a one-line reason on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
-import ast
 import json
-import math
 import os
-import platform
 import sys
 import time
 from pathlib import Path
