@@ -121,7 +121,7 @@ def count_video_frames(path) -> int:
     """Decode a video file (MP4 through ffmpeg, GIF through ffmpeg too) and count its frames."""
     ff = _ffmpeg()
     gen = ff.read_frames(str(path))
-    meta = next(gen)
+    next(gen)  # the first item is the stream's metadata, not a frame
     n = 0
     for _ in gen:
         n += 1
