@@ -23,12 +23,15 @@ import taisph
 from taisph import neighbors
 
 counts = {}  # id of the VerletList -> {"entries": [...], "pairs": [...]}
+kept = []
 _build = neighbors.VerletList.build
 
 
 def build(self, support):
     """The lists' own build, then what it holds: entries of the rows that fitted, and pairs."""
     out = _build(self, support)
+    if id(self) not in counts:
+        kept.append(self)  # (each list object kept alive: no later one gets its id)
     got = counts.setdefault(id(self), {"entries": [], "pairs": [], "n": self.n, "spills": 0,
                                        "pair_spills": 0})
     got["spills"] = max(got["spills"], self.spills)  # rows past the lists (cell search)

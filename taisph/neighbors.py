@@ -325,7 +325,8 @@ class VerletList:
         self.pair_slots = 0
         self.pair_spills = 0  # pairs of the last build past the slots (evaluated in both rows)
         self._pair_tree = None
-        self.counted = self.pairs_counted = 0  # entries and fluid pairs the last build counted
+        # entries the last build counted (every row's), and fluid pairs (of the rows that fitted)
+        self.counted = self.pairs_counted = 0
         # the least entries and pair slots the first build allocates (a rank's share of the
         # lists of all ranks: DistributedSimulation._lists_outgrown)
         self.least_entries = self.least_pairs = 0

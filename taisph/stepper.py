@@ -190,13 +190,13 @@ class StepSchedule:
         had_pair_spills = nl.pair_spills
         spills = nl.build(self.max_support)
         if spills and not self.neighbor_spills:
-            warnings.warn(f"taisph: {spills} particles do not fit the neighbour lists (allocated "
-                          f"{self.neighbors.capacity} entries at the start); they use the slower "
+            warnings.warn(f"taisph: {spills} particles do not fit the neighbour lists "
+                          f"({self.neighbors.capacity} entries, sized at their first build); they use the slower "
                           f"cell search{self._spill_remedy}", RuntimeWarning, stacklevel=3)
         self.neighbor_spills = spills
         if nl.pair_spills and not had_pair_spills:
-            warnings.warn(f"taisph: {nl.pair_spills} fluid pairs have no pair slot (allocated "
-                          f"{nl.pair_slots} at the start, for {nl.pair_margin:g} x the pairs then); both of their "
+            warnings.warn(f"taisph: {nl.pair_spills} fluid pairs have no pair slot ({nl.pair_slots} "
+                          "slots, sized at the lists' first build); both of their "
                           "rows evaluate them and the steps run as separate kernels (the same "
                           f"results, slower){self._spill_remedy}", RuntimeWarning, stacklevel=3)
         self.neighbor_rebuilds += 1

@@ -46,8 +46,8 @@ def run_mpi(args, timeout=240, ranks=2):
                                                  ("dam_break_tight_lists", 100, 1.4)])
 def test_two_ranks_equal_one_rank(case, steps, capacity, tmp_path):
     res = tmp_path / "result.json"
-    run_mpi([sys.executable, str(HERE / "mpi_check.py"), case, str(steps), str(res), "f64",
-             str(capacity)])
+    out = run_mpi([sys.executable, str(HERE / "mpi_check.py"), case, str(steps), str(res), "f64",
+                   str(capacity)])
     r = json.loads(res.read_text())
     assert r["ranks"] == 2 and r["ids_equal"] and r["kinds_equal"]
     assert r["t_dist"] == r["t_ref"]  # the same adaptive steps
@@ -57,13 +57,14 @@ def test_two_ranks_equal_one_rank(case, steps, capacity, tmp_path):
     if case == "dam_break_tight_lists":  # the first lists overflowed (rows searched through
         # the cells, pairs evaluated from both rows): each rank that spilled rebuilt its state at
         # the next re-decomposition, and its new lists (sized then) fit
+        assert "do not fit the neighbour lists" in out.stderr  # they did overflow
         assert max(i["list_reallocations"] for i in infos) > 0
         assert all(i["list_spills"] == [0, 0] for i in infos), infos
-        return  # (the cuts weighed the spilled rows by a guess until then)
-    owned = [i["owned"] for i in infos]
-    assert sum(owned) == r["n"] and min(owned) > 0.3 * r["n"]  # balanced, both ranks work
+    else:  # (the cuts of the tight lists weighed the spilled rows by a guess until then)
+        owned = [i["owned"] for i in infos]
+        assert sum(owned) == r["n"] and min(owned) > 0.3 * r["n"]  # balanced, both ranks work
     assert all(i["ghosts"] > 0 and i["bytes_sent"] > 0 for i in infos)
-    if case in ("shifting", "own_term", "dam_break_av_walls_normal"):  # shifting; a pair term of
+    if case in ("shifting", "own_term", "dam_break_av_walls_normal", "dam_break_tight_lists"):  # shifting; a pair term of
         # one's own (demos/); Pi_ij across the walls only (eq. 69)
         return
     if case == "periodic":  # the flow crosses both cuts (one through the periodic wrap)

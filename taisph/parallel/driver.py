@@ -666,7 +666,9 @@ class DistributedSimulation(StepSchedule):
     def _lists_rebuilt(self) -> None:
         self.local.update_where()
 
-    _spill_remedy = "; this rank sizes them again at its next re-decomposition"
+    @property
+    def _spill_remedy(self) -> str:
+        return "; this rank sizes them again at its next re-decomposition" if self.size > 1 else ""
 
     def _reduce(self, st):
         vec = np.array([st[k] for k in _MAX_STATS] + [-st[k] for k in _MIN_STATS])
