@@ -69,20 +69,23 @@ def make_case(name):
 
 
 def tighten_first_lists():
-    """The first local state's lists hold half of what they count (as on a slab of walls that
-    the water fills later), the next ones have the usual margins: the ranks must size them
-    again (DistributedSimulation._lists_outgrown)."""
+    """The lists of a rank's first two local states hold half of what they count (as on a slab
+    of walls that the water fills later; the second one, made at start-up, without the share's
+    minimum), the next ones have the usual margins: the ranks must size them again
+    (DistributedSimulation._lists_outgrown), once while stepping."""
     allocate = DistributedSimulation._allocate
     margins = neighbors.RANK_LIST_MARGIN, neighbors.RANK_PAIR_MARGIN
 
     def first_tight(self, *args, **kw):
-        first = self.local is None
-        if first:
+        tight = self.local is None or self.reallocations == 0
+        if tight:
             neighbors.RANK_LIST_MARGIN = neighbors.RANK_PAIR_MARGIN = 0.5
         try:
-            return allocate(self, *args, **kw)
+            allocate(self, *args, **kw)
         finally:
             neighbors.RANK_LIST_MARGIN, neighbors.RANK_PAIR_MARGIN = margins
+        if tight:
+            self.local.neighbors.least_entries = self.local.neighbors.least_pairs = 0
 
     DistributedSimulation._allocate = first_tight
 
@@ -281,10 +284,11 @@ def main():
     dist = DistributedSimulation(scene, precision=precision, capacity_factor=capacity,
                                  terms=make_terms(case))
     cuts0 = dist.slabs.cuts.tolist()
+    reallocations0 = dist.list_reallocations  # (at start-up)
     dist.run(steps=steps)
     dist_seconds = time.perf_counter() - t0
     snap = dist.snapshot()
-    info = dist.decomposition()
+    info = dict(dist.decomposition(), list_reallocations_at_start=reallocations0)
     infos = dist.comm.gather(info, root=0)
     if not dist.is_root:
         return

@@ -43,14 +43,18 @@ def run_mpi(args, timeout=240, ranks=2):
 @pytest.mark.parametrize("case,steps,capacity", [("dam_break", 300, 1.4), ("periodic", 150, 1.0),
                                                  ("shifting", 60, 1.4), ("own_term", 60, 1.4),
                                                  ("dam_break_av_walls_normal", 150, 1.4),
-                                                 ("dam_break_tight_lists", 100, 1.4)])
+                                                 ("dam_break_tight_lists", 300, 1.4)])
 def test_two_ranks_equal_one_rank(case, steps, capacity, tmp_path):
     res = tmp_path / "result.json"
     out = run_mpi([sys.executable, str(HERE / "mpi_check.py"), case, str(steps), str(res), "f64",
                    str(capacity)])
     r = json.loads(res.read_text())
     assert r["ranks"] == 2 and r["ids_equal"] and r["kinds_equal"]
-    assert r["t_dist"] == r["t_ref"]  # the same adaptive steps
+    if case == "dam_break_tight_lists":  # (while rows spill, their sums run in another order:
+        # round-off in the forces, so in dt)
+        assert r["t_dist"] == pytest.approx(r["t_ref"], rel=1e-12)
+    else:
+        assert r["t_dist"] == r["t_ref"]  # the same adaptive steps
     for field, d in r["max_rel_diff"].items():
         assert d <= 1e-12, (field, d)  # round-off at most (in practice: bit for bit)
     infos = r["ranks_info"]
@@ -58,14 +62,15 @@ def test_two_ranks_equal_one_rank(case, steps, capacity, tmp_path):
         # the cells, pairs evaluated from both rows): each rank that spilled rebuilt its state at
         # the next re-decomposition, and its new lists (sized then) fit
         assert "do not fit the neighbour lists" in out.stderr  # they did overflow
-        assert max(i["list_reallocations"] for i in infos) > 0
+        # sized again at start-up and while stepping (with the watchdog's backup in place)
+        assert max(i["list_reallocations_at_start"] for i in infos) > 0
+        assert max(i["list_reallocations"] - i["list_reallocations_at_start"] for i in infos) > 0
         assert all(i["list_spills"] == [0, 0] for i in infos), infos
-    else:  # (the cuts of the tight lists weighed the spilled rows by a guess until then)
-        owned = [i["owned"] for i in infos]
-        assert sum(owned) == r["n"] and min(owned) > 0.3 * r["n"]  # balanced, both ranks work
+    owned = [i["owned"] for i in infos]
+    assert sum(owned) == r["n"] and min(owned) > 0.3 * r["n"]  # balanced, both ranks work
     assert all(i["ghosts"] > 0 and i["bytes_sent"] > 0 for i in infos)
-    if case in ("shifting", "own_term", "dam_break_av_walls_normal", "dam_break_tight_lists"):  # shifting; a pair term of
-        # one's own (demos/); Pi_ij across the walls only (eq. 69)
+    if case in ("shifting", "own_term", "dam_break_av_walls_normal", "dam_break_tight_lists"):
+        # shifting; a pair term of one's own (demos/); Pi_ij across the walls only (eq. 69)
         return
     if case == "periodic":  # the flow crosses both cuts (one through the periodic wrap)
         assert r["max_displacement"] > 0.1
