@@ -191,8 +191,9 @@ class StepSchedule:
         spills = nl.build(self.max_support)
         if spills and not self.neighbor_spills:
             warnings.warn(f"taisph: {spills} particles do not fit the neighbour lists "
-                          f"({self.neighbors.capacity} entries, sized at their first build); they use the slower "
-                          f"cell search{self._spill_remedy}", RuntimeWarning, stacklevel=3)
+                          f"({self.neighbors.capacity} entries, sized at their first build); "
+                          f"they use the slower cell search{self._spill_remedy}", RuntimeWarning,
+                          stacklevel=3)
         self.neighbor_spills = spills
         if nl.pair_spills and not had_pair_spills:
             warnings.warn(f"taisph: {nl.pair_spills} fluid pairs have no pair slot ({nl.pair_slots} "
