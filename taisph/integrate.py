@@ -179,8 +179,8 @@ def make_fused_step(solver, integ, real, predict=True, prologue=None):
     of :func:`fused_stages`: adjacent stages that read nothing the others write of a neighbour
     share one loop (:func:`group_stages`: 3 loops with stored pair terms, 4 without, one
     more with the gradient correction's stage, instead of 8 kernels), the same arithmetic in
-    the same order as the separate kernels (bit-identical, tests/test_neighbors.py), without a launch and a return to Python between
-    them. ``predict=False``: the step after the predictor, for MPI ranks that exchange ghosts
+    the same order as the separate kernels (bit-identical, tests/test_neighbors.py), without
+    a launch and a return to Python between them. ``predict=False``: the step after the predictor, for MPI ranks that exchange ghosts
     in between. Returns ``fused_step(dt, ns, cutoff, out)``, which writes the statistics into
     the host array ``out`` (``solver.stats_out``). ``prologue(rows, buf)``: a ``ti.func`` run
     first, whose two host arrays the kernel takes after ``out`` (the MPI ranks unpack their

@@ -437,8 +437,9 @@ def code_key() -> list:
     """Identifies the code of the standard terms (a compiled scheme may serve another run only
     with the same code; a lab that swaps in an edited ``pair`` gets new kernels)."""
     return [f"{cls.__name__}:{id(cls.pair)}:{id(cls.gather)}:{id(getattr(cls, 'approach', None))}"
-            for cls in (SymmetricPressure, CorrectedPressure, DifferencePressure, GradHPressure, MonaghanViscosity, MorrisViscosity,
-                        Continuity, DeltaSPH, Energy, SignalViscosity, PriceConduction)]
+            for cls in (SymmetricPressure, CorrectedPressure, DifferencePressure, GradHPressure,
+                        MonaghanViscosity, MorrisViscosity, Continuity, DeltaSPH, Energy,
+                        SignalViscosity, PriceConduction)]
 
 
 def standard_terms(s) -> list:
