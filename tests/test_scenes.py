@@ -120,14 +120,20 @@ def test_taylor_green_decay_rate():
     assert amps[-1] == pytest.approx(math.exp(-exact * 0.4), rel=0.03)
 
 
-def test_taylor_green_without_shifting_decays_too_fast():
-    """Plain WCSPH (no shifting): the tensile instability clumps the particles and the vortex
-    loses its energy far too fast - the reason the scene turns shifting on."""
+@pytest.mark.xfail(strict=True, reason="plain WCSPH without shifting: the tensile instability "
+                   "clumps the particles and the vortex decays far too fast (the reason the "
+                   "scene turns shifting on); a scheme that fixes it makes this pass: then "
+                   "drop the mark")
+def test_taylor_green_without_shifting_decays_at_the_exact_rate():
+    """The same decay as with shifting (within 5 % of exp(-8 pi^2 nu t) at n = 32, t = 0.4),
+    asked of plain WCSPH. Known to fail: measured amplitude 0.555 of exact (issue 15)."""
     scene = taisph.scenes.taylor_green(n=32, t_end=0.4, shifting=0.0)
     sim, snap, _ = run(scene)
     ref = reference.taylor_green_velocity(snap["x"], 0.0, nu=scene.nu)
     amp = np.sum(snap["v"] * ref) / np.sum(ref * ref)
-    assert amp < 0.8 * math.exp(-8 * math.pi ** 2 * scene.nu * 0.4), amp
+    exact = math.exp(-8 * math.pi ** 2 * scene.nu * 0.4)
+    print(f"FIGURE Taylor-Green without shifting n=32 t=0.4: amplitude {amp / exact:.3f} of exact")
+    assert amp == pytest.approx(exact, rel=0.05), amp / exact
 
 
 def test_poiseuille_centreline_vs_series():

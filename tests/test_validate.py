@@ -135,4 +135,4 @@ def test_validate_bad_arguments(tmp_path, capsys, argv, needle):
     rc = main(argv + ["--out", str(tmp_path / "x"), "--quiet"])
     assert rc == 2
     err = capsys.readouterr().err
-    assert needle in err and "allowed" in err or "one of" in err, err
+    assert needle in err and ("allowed" in err or "one of" in err), err
