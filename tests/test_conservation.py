@@ -150,3 +150,63 @@ def test_leapfrog_is_second_order(density, eos):
     ratio = e1 / e2
     print(f"FIGURE leap-frog error ratio (dt, dt/2, dt/4) {density}/{eos}: {ratio:.3f}")
     assert 3.5 < ratio < 4.6, ratio
+
+
+def _angular_momentum_drift(steps=150, **kw):
+    """An isolated spinning disc of radius 0.5 (no walls, no gravity, not periodic): its left
+    half on the lattice 1/40, its right half on 1/20 (radius ratio 2), rigid rotation at
+    omega = 2 plus random velocities (0.1), jittered positions. Returns the change of
+    L = sum m (x v_y - y v_x) about the origin relative to sum m |x| |v|, after ``steps``."""
+    rng = np.random.default_rng(5)
+    params = dict(dim=2, domain=((-1.5, -1.5), (1.5, 1.5)), rho0=1.0, c0=15.0, eos="tait",
+                  av_alpha=0.5, av_beta=0.5)
+    params.update(kw)
+    s = taisph.Scene(**params)
+    for dx, side in ((1 / 40, -1.0), (1 / 20, 1.0)):
+        s.add_sphere((0.0, 0.0), 0.5, dx, block=f"half {side}")
+        part = s._parts[-1]
+        keep = part["x"][:, 0] * side > 0
+        for key, val in part.items():
+            if isinstance(val, np.ndarray) and len(val) == len(keep):
+                part[key] = val[keep]
+        part["x"] += rng.uniform(-0.2, 0.2, part["x"].shape) * dx
+        x = part["x"]
+        part["v"] = 2.0 * np.stack([-x[:, 1], x[:, 0]], axis=1) + rng.normal(0.0, 0.1, x.shape)
+    sim = taisph.Simulation(s, precision="f64")
+    assert sim.layout.rad_field and sim.n_wall == 0
+
+    def ang(sn):
+        return float(np.sum(sn["m"] * (sn["x"][:, 0] * sn["v"][:, 1] - sn["x"][:, 1] * sn["v"][:, 0])))
+
+    s0 = sim.snapshot()
+    scale = float(np.sum(s0["m"] * np.linalg.norm(s0["x"], axis=1) * np.linalg.norm(s0["v"], axis=1)))
+    sim.run(steps=steps)
+    s1 = sim.snapshot()
+    assert np.abs(s1["v"] - s0["v"]).max() > 0.05  # the forces did something
+    return abs(ang(s1) - ang(s0)) / scale
+
+
+@pytest.mark.parametrize("kw", [
+    {},
+    {"density": "summation"},
+    {"h_pairing": "kernel_average", "pressure_form": "grad_h"},
+    {"h_pairing": "max", "av_form": "signal"},
+], ids=["mean_continuity", "mean_summation", "grad_h", "max_signal"])
+def test_angular_momentum_conserved_with_mixed_radii(kw):
+    """Central pair forces (eq. (5) with the artificial viscosity, eqs. (25)-(27) or (63); eq.
+    (71)): each pair force lies along x_ij, so sum_i x_i x F_i = 0 and the leap-frog (a kick at
+    fixed positions, a drift along v) keeps L to round-off, with two radii in one fluid."""
+    drift = _angular_momentum_drift(**kw)
+    print(f"FIGURE angular momentum drift {kw}: {drift:.3g} (relative to sum m|x||v|, 150 steps)")
+    assert drift < 1e-13, drift  # measured 0 to 2.8e-16
+
+
+@pytest.mark.parametrize("kw", [{"nu": 0.01}, {"gradient_correction": True}],
+                         ids=["morris_viscosity", "gradient_correction"])
+def test_angular_momentum_is_not_conserved_by_non_central_forces(kw):
+    """Morris et al.'s (1997) viscosity (eq. (29): the force along v_ij) and the kernel-gradient
+    correction (eq. (78): Lbar_ij grad W_ij off x_ij) break angular momentum: the same disc
+    drifts by many orders more than round-off (and this test shows the measure can fail)."""
+    drift = _angular_momentum_drift(**kw)
+    print(f"FIGURE angular momentum drift {kw}: {drift:.3g}")
+    assert drift > 1e-9, drift  # measured 0.0092 (nu = 0.01), 6.9e-6 (the correction)
