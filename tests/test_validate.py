@@ -98,11 +98,40 @@ def test_elliptical_drop_metrics_read_zero_on_the_exact_map(dx):
         assert m[metric] < 1e-9, (metric, m[metric])
 
 
-def test_hydrostatic_pressure_error_falls_with_resolution():
-    coarse, _ = run_one(CASES["hydrostatic_tank"], "coarse", t_end=0.3)
-    medium, _ = run_one(CASES["hydrostatic_tank"], "medium", t_end=0.3)
-    assert medium["particles"] > 3 * coarse["particles"]
-    assert medium["p_l2"] < coarse["p_l2"], (coarse["p_l2"], medium["p_l2"])
+# case -> (t_end, three spacings, {metric: the least observed order of each halving}); the
+# orders measured (f64, 2026-12-21) are in the comments; the bounds sit below them.
+ORDERS = {
+    # against eq. (80), the Tait water's own hydrostatics (p_l2 against rho0 g (H - y) stops at
+    # 0.0010, the compressibility: 0.38, 0.07); dx 0.05 / 0.025 / 0.0125 at t = 0.3:
+    # p_l2_wc 8.7e-4, 3.2e-4, 1.5e-4 (orders 1.45, 1.05), disp_p95_dx 4.0e-3, 2.0e-3, 1.0e-3
+    # (1.02, 0.96)
+    "hydrostatic_tank": (0.3, (0.05, 0.025, 0.0125), {"p_l2_wc": 0.9, "disp_p95_dx": 0.8}),
+    # n = 16, 32, 64 at t = 0.5: u_l2 0.0560, 0.0147, 0.0054 (orders 1.93, 1.44)
+    "taylor_green": (0.5, (1 / 16, 1 / 32, 1 / 64), {"u_l2": 1.2}),
+    # 10, 20, 40 particles across at t = 0.5 s: v_l2 0.0181, 0.0047, 0.0013 (1.94, 1.86),
+    # v_linf 0.0227, 0.0070, 0.0024 (1.70, 1.55)
+    "poiseuille": (0.5, (1e-4, 5e-5, 2.5e-5), {"v_l2": 1.6, "v_linf": 1.3}),
+}
+
+
+@pytest.mark.parametrize("name", list(ORDERS))
+def test_smooth_case_converges_over_three_resolutions(name):
+    """Issue 15: the error of a smooth case against its exact solution falls at every halving
+    of dx, at an observed order of about one or more (Sod's is tests/test_conduction.py)."""
+    import copy
+
+    t_end, spacings, least = ORDERS[name]
+    case = copy.copy(CASES[name])
+    case.resolutions = {f"dx{k}": dx for k, dx in enumerate(spacings)}
+    rows = [run_one(case, res, t_end=t_end)[0] for res in case.resolutions]
+    assert all(r["status"] == "ok" for r in rows), [r["status"] for r in rows]
+    for metric, bound in least.items():
+        e = [r[metric] for r in rows]
+        orders = [math.log(e[k] / e[k + 1]) / math.log(spacings[k] / spacings[k + 1])
+                  for k in range(2)]
+        print(f"FIGURE {name} {metric} {[f'{v:.3g}' for v in e]}: orders "
+              f"{[round(o, 2) for o in orders]}")
+        assert min(orders) > bound, (metric, e, orders)
 
 
 def test_validate_command_writes_table_and_files(tmp_path, capsys):
