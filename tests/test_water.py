@@ -50,10 +50,46 @@ def test_hydrostatic_tank_stays_at_rest():
 
 
 def test_hydrostatic_tank_3d():
+    """The 3-D tank (dx = 0.1, f32) at t = 0.6 s: the pressure and, issue 15, the water at rest
+    (every particle's displacement from its start, in dx)."""
     sim = taisph.Simulation(taisph.scenes.hydrostatic_tank(dim=3, dx=0.1, t_end=0.6), precision="f32")
+    x0 = sim.snapshot()["x"]
     sim.run()
     err_max, err_l2 = pressure_error(sim)
+    s = sim.snapshot()
+    f = s["kind"] == taisph.FLUID
+    d = np.linalg.norm(s["x"][f] - x0[f], axis=1) / 0.1
+    print(f"FIGURE hydrostatic tank 3-D dx=0.1 t=0.6: pressure L2 {err_l2:.4f}, displacement p95 "
+          f"{np.percentile(d, 95):.4f} dx, max {d.max():.4f} dx")
     assert err_l2 < 0.06, err_l2
+    # measured p95 0.0119 dx, max 0.0424 dx, L2 0.0229 (issue 15's targets: 0.1 dx, 0.5 dx)
+    assert np.percentile(d, 95) < 0.02 and d.max() < 0.06, (np.percentile(d, 95), d.max())
+
+
+def _balance_at_t0(dim, dx):
+    """|a| / g of the tank's fluid at t = 0 (a includes gravity: 0 in balance), within 3 dx of a
+    wall and in the interior (both below the top 3 rows)."""
+    sim = taisph.Simulation(taisph.scenes.hydrostatic_tank(dim=dim, dx=dx), precision="f64")
+    s = sim.snapshot()
+    f = s["kind"] == taisph.FLUID
+    x, a = s["x"][f], np.linalg.norm(s["a"][f], axis=1) / 9.81
+    width = x[:, 0].max() + dx / 2
+    wall = np.min(np.concatenate([x[:, :-1], width - x[:, :-1], x[:, -1:]], axis=1), axis=1)
+    below = x[:, -1].max() - x[:, -1] > 2.5 * dx
+    return a[below & (wall < 3 * dx)], a[below & (wall >= 3 * dx)]
+
+
+@pytest.mark.parametrize("dim,dx,bound", [(2, 0.05, 0.006), (3, 0.1, 0.03)])
+def test_static_force_balance_of_the_tank_at_its_walls(dim, dx, bound):
+    """Issue 15: one evaluation of the hydrostatic state. Beside the walls (Adami et al. 2012,
+    eq. (33)) the fluid is in balance as in the interior. Measured max |a| / g: 2-D (with the
+    gradient correction, eqs. (77)-(79)) 0.0044 at the walls, 0.0041 inside (without it 0.0107,
+    0.0104); 3-D 0.0232, 0.0224."""
+    walls, inside = _balance_at_t0(dim, dx)
+    print(f"FIGURE tank {dim}-D dx={dx} t=0: |a|/g at walls max {walls.max():.4g}, inside max "
+          f"{inside.max():.4g}")
+    assert walls.max() < bound and inside.max() < bound, (walls.max(), inside.max())
+    assert walls.max() < 1.15 * inside.max(), (walls.max(), inside.max())
 
 
 @pytest.mark.parametrize("dim", [2, 3])
