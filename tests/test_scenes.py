@@ -215,11 +215,15 @@ def test_mixed_radius_tank_stays_at_rest():
     fine = x0[f][:, 0] < 0.5
     depth, g = 1.0, 9.81
     p_ref = scene.rho0 * g * (depth - x[:, 1])
-    assert np.linalg.norm(snap["p"][f] - p_ref) / np.linalg.norm(p_ref) < 0.1
-    assert np.linalg.norm(snap["v"][f], axis=1).max() < 0.1 * math.sqrt(g * depth)
-    # the halves do not mix and nobody enters a wall
-    coarse = 2 * 0.05
-    assert x[fine, 0].max() < 0.5 + coarse and x[~fine, 0].min() > 0.5 - coarse
+    # measured (t = 0.5 s): p error 0.0265, v_max 0.0453 sqrt(g H); the fine particles reach
+    # 0.91 dx past x = 0.5 (they start at most 0.38 dx before it), the coarse ones stay 0.72 dx
+    # beyond it (start: 1.0 dx); issue 15: fine particles once crossed 2.5 dx into the coarse half
+    assert np.linalg.norm(snap["p"][f] - p_ref) / np.linalg.norm(p_ref) < 0.035
+    assert np.linalg.norm(snap["v"][f], axis=1).max() < 0.06 * math.sqrt(g * depth)
+    # the halves hardly mix and nobody enters a wall
+    dx = 0.05
+    assert x[fine, 0].max() < 0.5 + 1.2 * dx and x[~fine, 0].min() > 0.5 + 0.5 * dx, (
+        (x[fine, 0].max() - 0.5) / dx, (x[~fine, 0].min() - 0.5) / dx)
     assert x[:, 0].min() > 0 and x[:, 0].max() < 1.0 and x[:, 1].min() > 0
 
 

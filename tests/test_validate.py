@@ -45,12 +45,17 @@ QUICK_BOUNDS = {
     # b_extent_err 0.0125 (h = 1.128 dx before: a_err 0.153, b_err 0.0030, area_err 0.157)
     "elliptical_drop": {"a_err": 0.0095, "b_err": 0.014, "axes_err": 0.014, "area_err": 0.006,
                         "b_extent_err": 0.015},
-    "mixed_radius_rest": {"v_max": 0.01, "rho_drift": 0.005},
-    # ratio 4, coarse (dx = 0.03125, t = 0.5 s): measured v_max 0.0109 (the scene's issue-15
-    # defaults: h = 1.215 dx, cell masses, coarse walls, relax=30; before them 0.0059), the
-    # displacement smaller than before them (benchmarks/mixed_rest.py --t 0.5: p95 1.40 / max
-    # 3.83 dx against 2.13 / 5.58; the drift of issue 15, not bounded here)
-    "mixed_radius_rest_4": {"v_max": 0.013, "rho_drift": 0.005},
+    # ratio 2, coarse (dx = 0.05, t = 0.5 s), the displacement in fine spacings: measured p95
+    # 0.361, max 1.39, v_max 0.0032, rho_drift 0.0003 (the scene's issue-15 defaults: h = 1.215
+    # dx, cell masses, coarse walls, relax=30); the scene before them (alpha=2.0,
+    # cell_masses=False, coarse_walls=False, relax=0) 0.879, 1.90, 0.0034, 0.0009: it fails the
+    # displacement bounds. Issue 15's targets (p95 0.25, max 0.5 at t = 1 s) are not met.
+    "mixed_radius_rest": {"v_max": 0.004, "rho_drift": 0.002, "drift_p95_dx": 0.42,
+                          "drift_dx": 1.6},
+    # ratio 4, coarse (dx = 0.03125, t = 0.5 s): measured p95 1.40, max 3.83, v_max 0.0109,
+    # rho_drift 0.0015; before the defaults 2.13, 5.58, 0.0059, 0.0016
+    "mixed_radius_rest_4": {"v_max": 0.013, "rho_drift": 0.005, "drift_p95_dx": 1.6,
+                            "drift_dx": 4.4},
 }
 
 
