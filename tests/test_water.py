@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 import taisph
-from conftest import tol
 
 
 def pressure_error(sim, depth=1.0):
