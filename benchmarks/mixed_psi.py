@@ -15,7 +15,7 @@ from taisph.scenes.relax import _pairs
 from taisph.scheme import pair_h_numpy
 dx = float(sys.argv[1]) if len(sys.argv) > 1 else 0.025
 relax = int(sys.argv[2]) if len(sys.argv) > 2 else 0
-sc = taisph.scenes.mixed_radius_rest(dx=dx, relax=relax)
+sc = taisph.scenes.mixed_radius_rest(dx=dx, relax=relax, grade=0.0)  # the sharp jump
 arr = sc.validate()
 x, rad, m, rho, kind = arr["x"], arr["rad"], arr["m"], arr["rho"], arr["kind"]
 K = make_kernel(sc.kernel, 2)

@@ -1,13 +1,11 @@
 """Mixed-radius tank at rest (issue 15): displacement and speed at t_end for scheme variants.
 
 python benchmarks/mixed_rest.py --dx 0.05 --ratio 2 --t 1.0 [--set key=value ...]
-    [--attr key=value ...] [--band B [--band-power q]]
+    [--attr key=value ...]
 Prints p95 and max of |x(t) - x(0)| in the fine spacing dx, v_max / c0, wall seconds.
-``--set``: keywords of ``taisph.scenes.mixed_radius_rest``; ``--attr``: Scene fields set after it
-is built (e.g. ``gradient_correction=true``); ``--band B``: an exploration of issue 15, the fine
-particles within B coarse spacings of the interface get radii (so h = alpha rad) graded up to the
-coarse radius, (1 - d / (B coarse)) ** q of the way at a distance d, their masses kept; the
-scene's relaxation sweeps then run on the graded radii.
+``--set``: keywords of ``taisph.scenes.mixed_radius_rest`` (e.g. ``grade=0
+kernel_sum_correction=0``: the sharp jump without the correction, the scene before them);
+``--attr``: Scene fields set after it is built (e.g. ``gradient_correction=true``).
 """
 import argparse
 import time
@@ -36,24 +34,6 @@ def relaxed(scene, t_relax, av):
     return out
 
 
-def graded(scene, width, power, sweeps, surface_layer, interface=0.5, depth=1.0):
-    """Grade the fine radii within ``width`` of the interface x = ``interface`` up to the coarse
-    radius (masses kept), then relax the packing ``sweeps`` times as the scene would."""
-    from taisph.scene import hydrostatic_density
-    from taisph.scenes.relax import relax_packing
-
-    r_f = min(p["rad"].min() for p in scene._parts)
-    r_c = max(p["rad"].max() for p in scene._parts)
-    for p in scene._parts:
-        d = interface - p["x"][:, 0]
-        sel = (d > 0) & (d < width) & (p["rad"] < r_f * 1.0001)
-        p["rad"] = p["rad"].copy()
-        p["rad"][sel] = r_f + (r_c - r_f) * (1.0 - d[sel] / width) ** power
-    if sweeps:
-        relax_packing(scene, sweeps, beta=0.1, surface=depth, surface_layer=surface_layer,
-                      rho=hydrostatic_density(scene, depth))
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--dx", type=float, default=0.05)
@@ -64,19 +44,12 @@ def main():
                     help="first run this long with --relax-av, then restart at rest from there")
     ap.add_argument("--relax-av", type=float, default=1.0)
     ap.add_argument("--attr", action="append", default=[])
-    ap.add_argument("--band", type=float, default=0.0)
-    ap.add_argument("--band-power", type=float, default=1.0)
     a = ap.parse_args()
     kw = {}
     for item in a.set:
         k, v = item.split("=", 1)
         kw[k] = parse_text(v)
-    if a.band > 0:
-        sweeps = kw.get("relax", 30)
-        kw["relax"] = 0
     scene = taisph.scenes.mixed_radius_rest(dx=a.dx, ratio=a.ratio, t_end=a.t, **kw)
-    if a.band > 0:
-        graded(scene, a.band * a.ratio * a.dx, a.band_power, sweeps, 2.0 * a.ratio * a.dx)
     for item in a.attr:
         k, v = item.split("=", 1)
         setattr(scene, k, parse_text(v))

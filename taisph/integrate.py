@@ -121,7 +121,7 @@ def fused_stages(solver, integ, predict=True):
     of its neighbours and writes of its particle (docs/equations.md: eqs. (38), (3), (6),
     (33)-(35), (5), (4), (7), (39) and the statistics of eqs. (41)-(43))."""
     s = solver
-    own = ("x", "v", "rho", "e", "p", "pr2", "vol", "rad", "kgc")
+    own = ("x", "v", "rho", "e", "p", "pr2", "vol", "rad", "kgc", "psi")
     fluid = {f"fluid.{k}" for k in own}
     wall = {f"wall.{k}" for k in ("p", "rho", "pr2", "vol", "vw")}
     out = []
@@ -145,6 +145,17 @@ def fused_stages(solver, integ, predict=True):
                          reads={"fluid.x", "wall.x", "fluid.rho", "wall.rho", "fluid.rad",
                                 "wall.rad"},
                          writes={"fluid.kgc"}))
+    if s.kernel_sum_correction:
+        # psi_i of eq. (81): from 0, the sweeps; each reads its neighbours' psi of the one before
+        out.append(Stage("psi", lambda i, env: s.kernel_sum_zero_one(i),
+                         writes={"fluid.psi", "wall.psi"}))
+        for _ in range(s.kernel_sum_correction):
+            out.append(Stage("psi sweep", lambda i, env: s.kernel_sum_sweep_one(i, env.ns, env.cutoff),
+                             reads={"fluid.x", "wall.x", "fluid.rho", "wall.rho", "fluid.rad",
+                                    "wall.rad", "fluid.psi", "wall.psi"},
+                             writes={"fluid.psi_next"}))
+            out.append(Stage("psi copy", lambda i, env: s.kernel_sum_copy_one(i),
+                             reads={"fluid.psi_next"}, writes={"fluid.psi"}))
     if s.half_pairs:
         if s.lanes > 0:
             out.append(Stage("pairs", lambda blk, env: s._store_lanes(blk, env.cutoff),

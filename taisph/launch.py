@@ -78,6 +78,9 @@ def _blockers(args, scene=None) -> list[str]:
     if scene is not None and getattr(scene, "gradient_correction", False):
         out.append("gradient_correction=True runs in one process (a run: --set "
                    "gradient_correction=false for MPI ranks; a checkpoint keeps its scene)")
+    if scene is not None and getattr(scene, "kernel_sum_correction", 0):
+        out.append("kernel_sum_correction > 0 runs in one process (a run: --set "
+                   "kernel_sum_correction=0 for MPI ranks; a checkpoint keeps its scene)")
     if getattr(args, "arch", "cpu") == "gpu":
         out.append("--arch gpu runs in one process")
     for flag, name in (("render", "--render"), ("live", "--live")):

@@ -39,6 +39,7 @@ class SolverParams:
     h_pairing: str = "mean"  # eqs. (1), (59)-(61)
     pressure_form: str = "symmetric"  # eq. (5), (62) or (71)
     gradient_correction: bool = False  # eqs. (77)-(79), the symmetric pressure only
+    kernel_sum_correction: int = 0  # sweeps of eq. (81), the symmetric pressure only
     av_walls: str = "full"  # Pi_ij against a wall particle: eq. (27), (69) or (70)
 
     @property
@@ -66,7 +67,8 @@ class SolverParams:
             volume_coefficient=volume_coefficient(scene.dim),
             wall_boxes=_wall_boxes(scene) if has_walls else (),
             h_pairing=scene.h_pairing, pressure_form=scene.pressure_form,
-            av_walls=scene.av_walls, gradient_correction=bool(scene.gradient_correction))
+            av_walls=scene.av_walls, gradient_correction=bool(scene.gradient_correction),
+            kernel_sum_correction=int(scene.kernel_sum_correction))
 
 
 def _wall_boxes(scene) -> tuple:

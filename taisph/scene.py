@@ -73,6 +73,13 @@ class Scene:
     (kappa grad p without it, eq. (57)). Conserves linear momentum, not angular, nor total
     energy pair by pair (eqs. (4), (7) keep the plain gradient); needs
     pressure_form='symmetric'; one process only (refused on MPI ranks).
+    kernel_sum_correction: sweeps (0: off; 1-16) of the zeroth-order correction of the symmetric
+    pressure term, eq. (81): each pair's grad_i W_ij plus (psi_i - psi_j) W_ij, psi chosen by that
+    many Jacobi sweeps so that sum_j V_j (grad_i W_ij + (psi_i - psi_j) W_ij) -> 0 where the kernel
+    is full: a uniform pressure then gives (almost) no force at a resolution jump, and the pair
+    force stays antisymmetric (linear momentum conserved; not angular, the force leaves x_ij).
+    One more pass over the neighbours per sweep; needs pressure_form='symmetric' and no
+    gradient_correction; one process only (refused on MPI ranks).
     av_alpha, av_beta: Monaghan (1992) artificial viscosity.  av_form: its form, 'monaghan1992'
     (mu_ij = h v.x / (r^2 + 0.01 h^2), eq. (27)) or 'signal' (the approach speed w_ij = v.x / r
     of Monaghan 1997, eq. (63)).  av_walls: what the artificial viscosity sees against a wall
@@ -108,6 +115,7 @@ class Scene:
     h_pairing: str = "mean"
     pressure_form: str = "symmetric"
     gradient_correction: bool = False
+    kernel_sum_correction: int = 0
     av_alpha: float = 0.1
     av_beta: float = 0.0
     av_form: str = "monaghan1992"
@@ -420,6 +428,13 @@ class Scene:
             raise bad("gradient_correction", self.gradient_correction, "False unless "
                       "pressure_form='symmetric' (eq. (78) corrects the symmetric pressure "
                       f"term; pressure_form is {self.pressure_form!r})")
+        if self.kernel_sum_correction:
+            k = self.kernel_sum_correction
+            if self.pressure_form != "symmetric" or self.gradient_correction:
+                raise bad("kernel_sum_correction", k, "0 unless pressure_form='symmetric' and "
+                          "gradient_correction=False (eq. (81) corrects the plain symmetric "
+                          f"term; pressure_form is {self.pressure_form!r}, gradient_correction "
+                          f"{self.gradient_correction})")
         if self.conduction and not self.energy:
             raise bad("conduction", self.conduction, "0 unless energy=True (it conducts e)")
         if self.eos == "ideal_gas" and not self.energy:

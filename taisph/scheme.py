@@ -41,6 +41,10 @@ BIG_ID = 2147483647
 # lattice at h = 1.215 dx: 0.9937 inside, 0.93 one row below a free surface, 0.50 on it; with
 # 0.6, 0.8 the tank's corners at the free surface grew unstable after 1.5 s: docs/equations.md)
 KGC_NONE, KGC_FULL = 0.9, 0.98
+# where eq. (81) corrects: b_i = 1 where the kernel sum k_i = sum_j V_j W_ij >= KSC_FULL, 0 where
+# <= KSC_NONE (a free surface: the mixed tank's smallest k_i, on its top row, is 0.746, 0.9996
+# inside: benchmarks/mixed_psi.py), linear between
+KSC_NONE, KSC_FULL = 0.9, 0.95
 
 
 # ---------------------------------------------------------------------- the pairing of two h
@@ -226,6 +230,8 @@ class WCSPH(rt_constants.RuntimeConstants):
         self.pressure_form = params.pressure_form  # eq. (5), (62) or (71): compile-time
         # the kernel-gradient correction of the pressure term, eqs. (77)-(79): compile-time
         self.gradient_correction = bool(getattr(params, "gradient_correction", False))
+        # the sweeps of the zeroth-order correction of the pressure term, eq. (81): compile-time
+        self.kernel_sum_correction = int(getattr(params, "kernel_sum_correction", 0))
         self.av = params.artificial_viscosity
         self.av_form = params.av_form  # Pi_ij of eq. (27) or (63)
         # what Pi_ij sees against a wall particle (eq. (27), (69) or (70)): compile-time
@@ -278,6 +284,12 @@ class WCSPH(rt_constants.RuntimeConstants):
         if self.gradient_correction:
             self.kgc = ti.Matrix.field(self.dim, self.dim, real)
             fb.dense(ti.i, self.n).place(self.kgc)
+        # psi_i of eq. (81), and the next sweep's (each sweep reads its neighbours' psi)
+        self.psi = self.psi_next = None
+        if self.kernel_sum_correction:
+            self.psi = ti.Vector.field(self.dim, real)
+            self.psi_next = ti.Vector.field(self.dim, real)
+            fb.dense(ti.i, self.n).place(self.psi, self.psi_next)
         self.vol = None  # m / rho per particle, for the delta-SPH term
         if self.delta > 0:
             self.vol = ti.field(real)
@@ -621,6 +633,60 @@ class WCSPH(rt_constants.RuntimeConstants):
                     L = w * acc.M.inverse() + (1.0 - w) * eye
             self.kgc[i] = L
 
+    # ------------------------------------------------------------------ zeroth-order correction, eq. (81)
+    @ti.func
+    def _kernel_sum_task(self, i, j, x_ij, r, acc: ti.template()):
+        """Neighbour j's share of eq. (81)'s residual, S~_i += V_j (grad_i W_ij + (psi_i -
+        psi_j) W_ij), and of the kernel sum k_i += V_j W_ij; fluid and wall neighbours (a wall
+        particle's psi is 0)."""
+        h_j = self.h_of(j)
+        if j != i and r < self.support * pair_reach(self, acc.h_i, h_j):
+            xs = [x_ij[k] for k in ti.static(range(self.dim))]
+            gw = pair_grad_w(self, xs, r, acc.h_i, h_j)
+            w = pair_w(self, r, acc.h_i, h_j)
+            v_j = self.m_of(j) / self.rho[j]
+            acc.k += v_j * w
+            d = acc.psi_i - self.psi[j]
+            for a in ti.static(range(self.dim)):
+                acc.S[a] += v_j * (gw[a] + d[a] * w)
+
+    @ti.func
+    def kernel_sum_sweep_one(self, i, ns, cutoff):
+        """One Jacobi sweep of eq. (81) for fluid particle i: psi'_i = psi_i - b_i S~_i / k_i,
+        b_i = 1 with a full kernel (k_i >= KSC_FULL), 0 at a free surface (k_i <= KSC_NONE), a
+        ramp between (there S_i is the surface's own, as eq. (79)'s guard leaves L_i = I)."""
+        if self.kind[i] == FLUID:
+            h_i = self.h_of(i)
+            acc = ti.Struct(S=ti.Vector.zero(float, self.dim), h_i=h_i, psi_i=self.psi[i],
+                            k=self.m_of(i) / self.rho[i] * pair_w(self, 0.0, h_i, h_i))
+            self.search.for_each_neighbor(i, ns, cutoff, self._kernel_sum_task, acc)
+            b = ti.min(ti.max((acc.k - KSC_NONE) / (KSC_FULL - KSC_NONE), 0.0), 1.0)
+            self.psi_next[i] = acc.psi_i - b * acc.S / acc.k
+
+    @ti.func
+    def kernel_sum_zero_one(self, i):
+        """psi_i = 0 before the first sweep (each step starts afresh: psi is no state)."""
+        self.psi[i] = ti.Vector.zero(float, self.dim)
+
+    @ti.func
+    def kernel_sum_copy_one(self, i):
+        """The sweep's psi'_i becomes psi_i (fluid; a wall particle keeps 0)."""
+        if self.kind[i] == FLUID:
+            self.psi[i] = self.psi_next[i]
+
+    @ti.func
+    def psi_of(self, i):
+        """psi_i of eq. (81) with the correction; 0 (unused) without it."""
+        if ti.static(self.kernel_sum_correction):
+            return self.psi[i]
+        else:
+            return 0.0
+
+    @property
+    def has_correction(self) -> bool:
+        """Whether a step runs the per-particle pass before the forces (eqs. (79), (81))."""
+        return self.gradient_correction or self.kernel_sum_correction > 0
+
     @ti.func
     def correction_body(self, ns, cutoff):
         if ti.static(self.gradient_correction):
@@ -628,11 +694,26 @@ class WCSPH(rt_constants.RuntimeConstants):
                 ti.loop_config(serialize=True)
             for i in range(self.n):
                 self.correction_one(i, ns, cutoff)
+        if ti.static(self.kernel_sum_correction):
+            if ti.static(runtime.serial_loops()):
+                ti.loop_config(serialize=True)
+            for i in range(self.n):
+                self.kernel_sum_zero_one(i)
+            for _ in ti.static(range(self.kernel_sum_correction)):
+                if ti.static(runtime.serial_loops()):
+                    ti.loop_config(serialize=True)
+                for i in range(self.n):
+                    self.kernel_sum_sweep_one(i, ns, cutoff)
+                if ti.static(runtime.serial_loops()):
+                    ti.loop_config(serialize=True)
+                for i in range(self.n):
+                    self.kernel_sum_copy_one(i)
 
     @ti.kernel
     def correction(self, ns: ti.i32, cutoff: float):
-        """One launch of :meth:`correction_body`: L_i of eqs. (77), (79) at the current
-        positions and densities (after :meth:`pressure_and_walls`: the walls' V_j = m_j / rho_j)."""
+        """One launch of :meth:`correction_body`: L_i of eqs. (77), (79) and the sweeps of psi_i,
+        eq. (81), at the current positions and densities (after :meth:`pressure_and_walls`: the
+        walls' V_j = m_j / rho_j)."""
         self.correction_body(ns, cutoff)
 
     @ti.func
@@ -672,11 +753,18 @@ class WCSPH(rt_constants.RuntimeConstants):
         D = ti.static(dim if self.gradient_correction else 0)
         L_i = [[acc.L_i[a, b] for b in ti.static(range(D))] for a in ti.static(range(D))]
         L_j = [[Lj[a, b] for b in ti.static(range(D))] for a in ti.static(range(D))]
+        # psi_i, psi_j and W_ij of eq. (81): empty lists without it (a wall j's psi is 0)
+        K = ti.static(dim if self.kernel_sum_correction else 0)
+        psi_j = self.psi_of(j)
+        ps_i = [acc.psi_i[a] for a in ti.static(range(K))]
+        ps_j = [psi_j[a] for a in ti.static(range(K))]
+        w_ij = [pair_w(self, r, acc.h_i, h_j) for _ in ti.static(range(1 if K else 0))]
         return Pair(x=xs, r=r, h=h_ij, gw=gw, gd=gd, v=vs, vv=vv, va=va, rho_i=acc.rho_i, rho_j=rho_j,
                     P_i=acc.P_i, P_j=self.pr2[j], c_i=acc.c_i, c_j=c_j, inv_d=inv_d,
                     vdotg=vdotg, xdotg=xdotg, vdotgd=pair_v_dot_gd(self, vs, gd),
                     m_i=self.m_of(i), m_j=self.m_of(j),
-                    e_i=self.e_of(i), e_j=self.e_of(j), L_i=L_i, L_j=L_j)
+                    e_i=self.e_of(i), e_j=self.e_of(j), L_i=L_i, L_j=L_j,
+                    psi_i=ps_i, psi_j=ps_j, w=w_ij)
 
     @ti.func
     def pair_L_j(self, j, acc: ti.template()):
@@ -755,6 +843,9 @@ class WCSPH(rt_constants.RuntimeConstants):
         D = ti.static(dim if self.gradient_correction else 0)
         La = [[self.lane_type(0.0) for _ in ti.static(range(D))] for _ in ti.static(range(D))]
         Lb = [[self.lane_type(0.0) for _ in ti.static(range(D))] for _ in ti.static(range(D))]
+        K = ti.static(dim if self.kernel_sum_correction else 0)
+        Pa = [self.lane_type(0.0) for _ in ti.static(range(K))]
+        Pb = [self.lane_type(0.0) for _ in ti.static(range(K))]
         for l in ti.static(range(L)):
             p = ti.min(blk * L + l, n_own)  # past the end: the last pair again
             i = self.search.own_i[p]
@@ -785,6 +876,10 @@ class WCSPH(rt_constants.RuntimeConstants):
                     for b in ti.static(range(D)):
                         La[a][b][l] = self.kgc[i][a, b]
                         Lb[a][b][l] = self.kgc[j][a, b]
+            if ti.static(self.kernel_sum_correction):  # fluid pairs: psi of eq. (81)
+                for a in ti.static(range(K)):
+                    Pa[a][l] = self.psi[i][a]
+                    Pb[a][l] = self.psi[j][a]
         if ti.static(not self.m_field):
             m_i = self.lane_type(self.m_value)
             m_j = self.lane_type(self.m_value)
@@ -803,7 +898,8 @@ class WCSPH(rt_constants.RuntimeConstants):
             x=xs, r=r, h=h_ij, gw=gw, gd=gd, v=vs, vv=vs, va=vs, rho_i=rho_i, rho_j=rho_j, P_i=P_i, P_j=P_j,
             c_i=c_i, c_j=c_j, inv_d=inv_d, vdotg=vdotg, xdotg=xdotg, vdotgd=pair_v_dot_gd(self, vs, gd),
             m_i=m_i, m_j=m_j,
-            e_i=e_i, e_j=e_j, L_i=La, L_j=Lb), dim)
+            e_i=e_i, e_j=e_j, L_i=La, L_j=Lb, psi_i=Pa, psi_j=Pb,
+            w=[pair_w(self, r, h_a, h_b) for _ in ti.static(range(1 if K else 0))]), dim)
         # every lane stored (slots past n_own are spare; slot 0 stays zero: j = i), each value's
         # lanes side by side: conditional or interleaved stores would keep LLVM from packing
         keep = [inside[l] if ti.static(l > 0) else inside[0] & (blk > 0)
@@ -844,7 +940,8 @@ class WCSPH(rt_constants.RuntimeConstants):
         rho_i = self.rho[i]
         return ti.Struct(a=ti.Vector.zero(float, self.dim), drho=0.0, de=0.0,
                          h_i=self.h_of(i), v_i=self.v[i], rho_i=rho_i, P_i=self.pr2[i],
-                         c_i=self.eos.sound_speed(rho_i, self.e_of(i)), L_i=self.L_of(i))
+                         c_i=self.eos.sound_speed(rho_i, self.e_of(i)), L_i=self.L_of(i),
+                         psi_i=self.psi_of(i))
 
     @ti.func
     def store_pairs_body(self, cutoff):

@@ -223,6 +223,7 @@ class Simulation(StepSchedule):
                "conduction (> 0, with energy)": prm.energy and prm.conduction > 0,
                "h_pairing": prm.h_pairing, "pressure_form": prm.pressure_form,
                "gradient_correction": prm.gradient_correction,
+               "kernel_sum_correction": prm.kernel_sum_correction,
                "viscous (nu > 0)": prm.nu > 0,
                "delta-SPH (delta > 0)": prm.continuity and prm.delta > 0,
                "shifting (> 0)": prm.shifting > 0, "walls": has_walls,

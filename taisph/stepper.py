@@ -213,7 +213,7 @@ class StepSchedule:
         if s.summation:
             s.density_summation(ns, cut)
         s.pressure_and_walls(ns, cut)
-        if s.gradient_correction:
+        if s.has_correction:
             s.correction(ns, cut)
         s.forces(ns, cut)
 

@@ -201,6 +201,8 @@ def scene_field(name: str, value, dim: int):
         return number(name, value, lo=0)
     if name == "shepard_every":
         return number(name, value, integer=True, lo=0)
+    if name == "kernel_sum_correction":  # sweeps of eq. (81)
+        return number(name, value, integer=True, lo=0, hi=16)
     if name in ("energy", "radvary", "gradient_correction"):
         return boolean(name, value)
     if name in CHOICES:
@@ -215,7 +217,7 @@ POSITIVE_KEYWORDS = {"dx", "a", "width", "depth", "length", "radius", "tank_leng
                      "rho_left", "p_left", "rho_right", "p_right", "gamma", "length_ratio",
                      "u0", "height", "speed", "column_height"}
 NONNEGATIVE_KEYWORDS = {"g", "av_alpha", "av_beta", "delta", "shifting", "nu", "omega",
-                        "conduction"}
+                        "conduction", "grade"}
 COUNT_KEYWORDS = {"layers": 1, "n": 2, "ny": 2}
 
 

@@ -219,7 +219,8 @@ class Guard:
         rho_i = s.rho[i]
         acc = ti.Struct(f=ti.Matrix.zero(float, self.n_terms, self.dim), count=0.0, rmin=1e30,
                         kernel_sum=0.0, h_i=s.h_of(i), v_i=s.v[i], rho_i=rho_i, P_i=s.pr2[i],
-                        c_i=s.eos.sound_speed(rho_i, s.e_of(i)), L_i=s.L_of(i))
+                        c_i=s.eos.sound_speed(rho_i, s.e_of(i)), L_i=s.L_of(i),
+                        psi_i=s.psi_of(i))
         s.cells.for_each_neighbor(i, ns, cutoff, self._terms_task, acc)
         for t in ti.static(range(self.n_terms)):
             self.term_v[t] = ti.Vector([acc.f[t, k] for k in ti.static(range(self.dim))])
@@ -235,7 +236,7 @@ class Guard:
         ids = sim.state.id.to_numpy()
         slot = int(np.flatnonzero(ids == pid)[0])
         ns = sim.cells.search_range(sim.max_support)
-        if sim.solver.gradient_correction:  # L_i (eq. (79)) at the re-sorted state
+        if sim.solver.has_correction:  # L_i (eq. (79)), psi_i (eq. (81)) at the re-sorted state
             sim.solver.correction(sim.neighbors.search_range(sim.max_support), sim.max_support)
         self._terms(slot, ns, sim.max_support)
         tv = self.term_v.to_numpy().astype(np.float64)

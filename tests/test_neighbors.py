@@ -228,7 +228,7 @@ def _energy_viscous_box(**kw):
     # eqs. (71), (72): the grad-h form's vector force and its antisymmetric v . d_ij channel
     lambda: _energy_viscous_box(h_pairing="kernel_average", pressure_form="grad_h"),
     lambda: taisph.scenes.mixed_radius_rest(dx=0.0625, relax=0, h_pairing="kernel_average",
-                                            pressure_form="grad_h"),
+                                            pressure_form="grad_h", grade=0.0),
     # Pi_ij against walls across the wall only (eq. 69) or not at all (eq. 70): the column
     # stands on the floor against the back wall from the start
     lambda: taisph.scenes.dam_break(dx=0.1).replace(av_walls="normal"),

@@ -23,11 +23,12 @@ C0, RHO0, EPS = 20.0, 1000.0, 1e-4
 KAPPA = 0.993655  # eq. (57) at h = 1.215 dx: sum_j V_j x_ji (x) grad W_ij = kappa I
 
 
-def _block(*, rho=None, v=None, nu=0.0, pressure_form="symmetric"):
-    """The 1:2 block; returns the fluid's x, a, rho and the masks (left, right, jump)."""
+def _block(*, rho=None, v=None, nu=0.0, pressure_form="symmetric", **kw):
+    """The 1:2 block (``kw``: more Scene fields); returns the fluid's x, a, rho and the masks
+    (left, right, jump)."""
     s = taisph.Scene(dim=2, rho0=RHO0, c0=C0, eos="linear", density="continuity", av_alpha=0.0,
                      alpha=stable_lattice_alpha(2), nu=nu, pressure_form=pressure_form,
-                     domain=((-0.5, -0.5), (1.5, 1.5)))
+                     domain=((-0.5, -0.5), (1.5, 1.5)), **kw)
     dens = rho if rho is not None else (lambda x: np.full(len(x), RHO0))
     for lo, hi, d in (((0, 0), (0.5, 1), DX), ((0.5, 0), (1, 1), 2 * DX)):
         s.add_block(lo, hi, d, rho=dens, m=lambda x, d=d: dens(x) * d * d, v=v)
@@ -54,7 +55,8 @@ def test_gradient_of_a_linear_pressure(form):
     exact = -(C0 ** 2 * RHO0 * EPS) * np.array([1.0, 2.0])[None, :] / rho[:, None]
     q = a / exact
     for side in (left, right):
-        np.testing.assert_allclose(q[side], np.full(q[side].shape, KAPPA), atol=2e-6)  # measured 0.9936547 everywhere
+        # measured 0.9936547 everywhere
+        np.testing.assert_allclose(q[side], np.full(q[side].shape, KAPPA), atol=2e-6)
     if form == "difference":
         assert q[jump, 0].min() > 0.92 and q[jump, 0].max() < 1.23, (q[jump, 0].min(), q[jump, 0].max())
         assert q[jump, 1].min() > 0.94 and q[jump, 1].max() < 1.08, (q[jump, 1].min(), q[jump, 1].max())

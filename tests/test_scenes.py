@@ -215,14 +215,15 @@ def test_mixed_radius_tank_stays_at_rest():
     fine = x0[f][:, 0] < 0.5
     depth, g = 1.0, 9.81
     p_ref = scene.rho0 * g * (depth - x[:, 1])
-    # measured (t = 0.5 s): p error 0.0265, v_max 0.0453 sqrt(g H); the fine particles reach
-    # 0.91 dx past x = 0.5 (they start at most 0.38 dx before it), the coarse ones stay 0.72 dx
-    # beyond it (start: 1.0 dx); issue 15: fine particles once crossed 2.5 dx into the coarse half
-    assert np.linalg.norm(snap["p"][f] - p_ref) / np.linalg.norm(p_ref) < 0.035
-    assert np.linalg.norm(snap["v"][f], axis=1).max() < 0.06 * math.sqrt(g * depth)
-    # the halves hardly mix and nobody enters a wall
+    # measured (t = 0.5 s): p error 0.0121, v_max 0.0136 sqrt(g H); the fine particles stay
+    # 0.46 dx before x = 0.5 (they start 0.5 dx before it), the coarse ones 0.91 dx beyond it
+    # (start: 1.0 dx). Without grade and eq. (81): 0.0265, 0.0453, the fine ones 0.91 dx past it;
+    # issue 15: fine particles once crossed 2.5 dx into the coarse half
+    assert np.linalg.norm(snap["p"][f] - p_ref) / np.linalg.norm(p_ref) < 0.016
+    assert np.linalg.norm(snap["v"][f], axis=1).max() < 0.02 * math.sqrt(g * depth)
+    # the halves do not mix and nobody enters a wall
     dx = 0.05
-    assert x[fine, 0].max() < 0.5 + 1.2 * dx and x[~fine, 0].min() > 0.5 + 0.5 * dx, (
+    assert x[fine, 0].max() < 0.5 - 0.3 * dx and x[~fine, 0].min() > 0.5 + 0.8 * dx, (
         (x[fine, 0].max() - 0.5) / dx, (x[~fine, 0].min() - 0.5) / dx)
     assert x[:, 0].min() > 0 and x[:, 0].max() < 1.0 and x[:, 1].min() > 0
 
@@ -230,10 +231,12 @@ def test_mixed_radius_tank_stays_at_rest():
 def test_mixed_radius_tank_holds_still_issue15_bounds():
     """The drift of the 1:2 tank by t = 1 s at dx = 0.05, bounds just above what the scene's
     fixes give (h = 1.215 dx for both radii, cell masses, eq. (58), walls on the lattice of the
-    fluid they face, 30 relaxation sweeps: measured p95 0.686 dx, max 1.51 dx, v_max 0.00179 c0;
-    the scene before them measured 1.48 dx, 2.37 dx, 0.00262 c0 and fails all three). Issue 15's
-    targets (p95 <= 0.25, max <= 0.5, v_max <= 1e-3) are NOT met: the interface still carries a
-    slow circulation (docs/validation/mixed_radius_issue15.md)."""
+    fluid they face, 30 relaxation sweeps, radii graded over 3 coarse spacings before the jump
+    and 2 sweeps of the zeroth-order correction, eq. (81): measured p95 0.348 dx, max 0.565 dx,
+    v_max 4.72e-4 c0; without the last two (grade=0, kernel_sum_correction=0) 0.686, 1.51,
+    0.00179, and the scene before all of them 1.48, 2.37, 0.00262: both fail all three). Issue
+    15's targets (p95 <= 0.25, max <= 0.5, v_max <= 1e-3): v_max is met, the drift is not
+    (docs/validation/mixed_radius_issue15.md)."""
     dx = 0.05
     sim = taisph.Simulation(taisph.scenes.mixed_radius_rest(dx=dx, t_end=1.0))
     s0 = sim.snapshot()
@@ -244,7 +247,7 @@ def test_mixed_radius_tank_holds_still_issue15_bounds():
     v = np.linalg.norm(s["v"][f], axis=1).max() / sim.params.c0
     print(f"FIGURE mixed rest dx={dx}: p95 {np.percentile(d, 95):.3g} dx, max {d.max():.3g} dx, "
           f"v_max {v:.3g} c0")
-    assert np.percentile(d, 95) <= 0.75 and d.max() <= 1.65 and v <= 2.0e-3, (
+    assert np.percentile(d, 95) <= 0.40 and d.max() <= 0.65 and v <= 6.0e-4, (
         np.percentile(d, 95), d.max(), v)
 
 
@@ -378,7 +381,9 @@ def _interface_balance(**kw):
     """|a| / g (a includes gravity: 0 at rest) after one step of the 1:2 tank, for the fluid
     particles within 2 coarse spacings of the interface and below the top 2 coarse rows."""
     dx = 0.05
-    kw.setdefault("relax", 0)  # the plain lattices
+    kw.setdefault("relax", 0)  # the plain lattices, the sharp jump, no correction (eq. (81))
+    kw.setdefault("grade", 0.0)
+    kw.setdefault("kernel_sum_correction", 0)
     sim = taisph.Simulation(taisph.scenes.mixed_radius_rest(dx=dx, **kw))
     sim.run(steps=1)
     s = sim.snapshot()

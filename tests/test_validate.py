@@ -46,16 +46,18 @@ QUICK_BOUNDS = {
     "elliptical_drop": {"a_err": 0.0095, "b_err": 0.014, "axes_err": 0.014, "area_err": 0.006,
                         "b_extent_err": 0.015},
     # ratio 2, coarse (dx = 0.05, t = 0.5 s), the displacement in fine spacings: measured p95
-    # 0.361, max 1.39, v_max 0.0032, rho_drift 0.0003 (the scene's issue-15 defaults: h = 1.215
-    # dx, cell masses, coarse walls, relax=30); the scene before them (alpha=2.0,
-    # cell_masses=False, coarse_walls=False, relax=0) 0.879, 1.90, 0.0034, 0.0009: it fails the
-    # displacement bounds. Issue 15's targets (p95 0.25, max 0.5 at t = 1 s) are not met.
-    "mixed_radius_rest": {"v_max": 0.004, "rho_drift": 0.002, "drift_p95_dx": 0.42,
-                          "drift_dx": 1.6},
-    # ratio 4, coarse (dx = 0.03125, t = 0.5 s): measured p95 1.40, max 3.83, v_max 0.0109,
-    # rho_drift 0.0015; before the defaults 2.13, 5.58, 0.0059, 0.0016
-    "mixed_radius_rest_4": {"v_max": 0.013, "rho_drift": 0.005, "drift_p95_dx": 1.6,
-                            "drift_dx": 4.4},
+    # 0.183, max 0.357, v_max 0.00096, rho_drift 0.0003 (the scene's issue-15 defaults: h = 1.215
+    # dx, cell masses, coarse walls, relax=30, radii graded over 3 coarse spacings, 2 sweeps of
+    # eq. (81)); without the last two (grade=0, kernel_sum_correction=0) 0.361, 1.39, 0.0032,
+    # 0.0003, and the scene before all of them (also alpha=2.0, cell_masses=False,
+    # coarse_walls=False, relax=0) 0.879, 1.90, 0.0034, 0.0009: both fail.
+    "mixed_radius_rest": {"v_max": 0.0012, "rho_drift": 0.001, "drift_p95_dx": 0.22,
+                          "drift_dx": 0.42},
+    # ratio 4, coarse (dx = 0.03125, t = 0.5 s): measured p95 0.409, max 0.706, v_max 0.00104,
+    # rho_drift 0.00038; without grade and eq. (81) 1.40, 3.83, 0.0109, 0.0015; before issue 15
+    # 2.13, 5.58, 0.0059, 0.0016
+    "mixed_radius_rest_4": {"v_max": 0.0013, "rho_drift": 0.001, "drift_p95_dx": 0.5,
+                            "drift_dx": 0.85},
 }
 
 

@@ -194,11 +194,11 @@ def ghost_layer_width(passes: int, support: float, skin: float) -> float:
 
 def rank_limit(scene: Scene, skin: float = 0.3) -> int:
     """The most ranks ``DistributedSimulation(scene, skin=skin)`` accepts (its
-    :func:`~taisph.parallel.decomposition.check_ranks`; 1 with ``gradient_correction``, which
-    the ranks refuse), found without MPI or Taichi: what
+    :func:`~taisph.parallel.decomposition.check_ranks`; 1 with ``gradient_correction`` or
+    ``kernel_sum_correction``, which the ranks refuse), found without MPI or Taichi: what
     ``taisph run --procs auto`` may start."""
     arrays = scene.validate()
-    if scene.gradient_correction:  # refused on ranks (DistributedSimulation)
+    if scene.gradient_correction or scene.kernel_sum_correction:  # refused on ranks
         return 1
     kind = arrays["kind"]
     prm = SolverParams.from_scene(scene, bool((kind != FLUID).any()))
@@ -259,6 +259,13 @@ class DistributedSimulation(StepSchedule):
                       "with --procs N): the kernel-gradient correction runs in one process "
                       "only (taisph run: --set gradient_correction=false; a checkpoint written "
                       "with it resumes in one process, --procs 1)")
+        if scene.kernel_sum_correction:
+            # each sweep would need the ghosts' psi_j of the sweep before (eq. (81))
+            raise bad("kernel_sum_correction", scene.kernel_sum_correction,
+                      "0 on MPI ranks (DistributedSimulation, taisph run under mpiexec or with "
+                      "--procs N): the zeroth-order correction runs in one process only (taisph "
+                      "run: --set kernel_sum_correction=0; a checkpoint written with it resumes "
+                      "in one process, --procs 1)")
         self.terms = pair_terms.user_terms(terms)
         if _restart is not None:
             pair_terms.check_recorded(_restart["meta"].get("terms", []), self.terms,

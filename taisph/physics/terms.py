@@ -49,7 +49,9 @@ class Pair:
     gd_ij (None unless the grad-h form gives ``gd``), ``m_i``, ``m_j``,
     ``e_i``, ``e_j`` (specific internal energies; 0 without the energy equation), ``L_i``,
     ``L_j`` (the gradient correction's matrices of eq. (79) as lists of rows; empty lists
-    without ``Scene.gradient_correction``; a wall j has the fluid's).
+    without ``Scene.gradient_correction``; a wall j has the fluid's), ``psi_i``, ``psi_j`` and
+    ``w`` (eq. (81)'s vectors as lists, and [W_ij]; empty lists without
+    ``Scene.kernel_sum_correction``; a wall j's psi is 0).
     Built at compile time; its attributes are Taichi values."""
 
     _data_oriented = True  # passed through ti.func returns as it is
@@ -127,6 +129,23 @@ class CorrectedPressure(PairTerm):
     def pair(self, s: ti.template(), P: ti.template()):
         g = -(P.P_i + P.P_j)
         return {"force": [g * lbar_grad(P, a) for a in ti.static(range(s.dim))]}
+
+
+@ti.data_oriented
+class KernelSumPressure(PairTerm):
+    """The symmetric pressure gradient with the zeroth-order correction of eq. (81):
+    F_ij = -(P_i + P_j) (grad_i W_ij + (psi_i - psi_j) W_ij), psi from the sweeps that drive
+    sum_j V_j (grad_i W_ij + (psi_i - psi_j) W_ij) towards 0 where the kernel is full. The added
+    vector is antisymmetric in i, j (W_ij symmetric), so linear momentum is conserved pair by
+    pair; it does not lie along x_ij, so angular momentum is not. ``Scene.kernel_sum_correction``."""
+
+    name = "pressure"
+
+    @ti.func
+    def pair(self, s: ti.template(), P: ti.template()):
+        g = -(P.P_i + P.P_j)
+        return {"grad": g, "force": [g * (P.psi_i[a] - P.psi_j[a]) * P.w[0]
+                                     for a in ti.static(range(s.dim))]}
 
 
 def lbar_grad(P, a):
@@ -438,6 +457,7 @@ def code_key() -> list:
     with the same code; a lab that swaps in an edited ``pair`` gets new kernels)."""
     return [f"{cls.__name__}:{id(cls.pair)}:{id(cls.gather)}:{id(getattr(cls, 'approach', None))}"
             for cls in (SymmetricPressure, CorrectedPressure, DifferencePressure, GradHPressure,
+                        KernelSumPressure,
                         MonaghanViscosity, MorrisViscosity, Continuity, DeltaSPH, Energy,
                         SignalViscosity, PriceConduction)]
 
@@ -449,6 +469,7 @@ def standard_terms(s) -> list:
     pressure = (DifferencePressure(s) if form == "difference"
                 else GradHPressure() if form == "grad_h"
                 else CorrectedPressure() if getattr(s, "gradient_correction", False)
+                else KernelSumPressure() if getattr(s, "kernel_sum_correction", 0)
                 else SymmetricPressure())
     terms = [pressure, MonaghanViscosity(), SignalViscosity(), MorrisViscosity(),
              Continuity(s), DeltaSPH()]

@@ -139,6 +139,21 @@ def _keep_part(part, keep):
             part[k] = v[keep].copy()
 
 
+def _grade_radii(scene, interface: float, band: float) -> None:
+    """The fine particles (the scene's smallest radius, fluid and walls) within ``band`` before
+    the plane x = ``interface`` get radii rising linearly to the largest radius at it,
+    rad = r_f + (r_c - r_f) (1 - d / band) at the distance d; their masses are kept (h = alpha
+    rad follows the radius, eq. (1))."""
+    r_f = min(float(p["rad"].min()) for p in scene._parts)
+    r_c = max(float(p["rad"].max()) for p in scene._parts)
+    for p in scene._parts:
+        d = interface - p["x"][:, 0]
+        sel = (d > 0) & (d < band) & (p["rad"] < r_f * 1.0001)
+        rad = np.array(p["rad"], dtype=np.float64)
+        rad[sel] = r_f + (r_c - r_f) * (1.0 - d[sel] / band)
+        p["rad"] = rad
+
+
 def mixed_radius_rest(*, dim: int = 2, dx: float = 0.025, ratio: int = 2, width: float = 1.0,
                       depth: float = 1.0, rho0: float = 1000.0, g: float = 9.81,
                       c0: float | None = None, av_alpha: float = 0.1, delta: float = 0.1,
@@ -147,7 +162,8 @@ def mixed_radius_rest(*, dim: int = 2, dx: float = 0.025, ratio: int = 2, width:
                       background_pressure: float = 0.0, relax: int = 30,
                       relax_beta: float = 0.1, alpha: float | None = None,
                       cell_masses: bool = True, coarse_walls: bool = True,
-                      kernel: str = "cubic") -> Scene:
+                      kernel: str = "cubic", grade: float = 3.0,
+                      kernel_sum_correction: int | None = None) -> Scene:
     """Water at rest in a tank, its left half fine particles and its right half particles 2x larger.
 
     The variable-radius path: per-particle radius and mass (a mass ratio ratio^dim), pair
@@ -155,8 +171,10 @@ def mixed_radius_rest(*, dim: int = 2, dx: float = 0.025, ratio: int = 2, width:
     support. Nothing may move: the pressure must settle to
     rho0 g (H - y) on both sides of the interface. The fine lattice has spacing dx, the coarse one
     ratio dx; width/2 and depth must hold whole coarse cells. c0 defaults to 10 sqrt(2 g H).
-    At dx = 0.05, ratio 2, the defaults drift p95 0.69 / max 1.51 fine spacings by t = 1 s
-    (issue 15's targets, 0.25 / 0.5, are not met: docs/validation/mixed_radius_issue15.md).
+    At dx = 0.05, ratio 2, the defaults drift p95 0.35 / max 0.57 fine spacings by t = 1 s, v_max
+    4.7e-4 c0 (issue 15's targets, 0.25 / 0.5 / 1e-3: the speed is met, the drift not;
+    docs/validation/mixed_radius_issue15.md; without grade and kernel_sum_correction 0.69 / 1.51
+    / 1.8e-3).
     The variants of issue 15: ``h_pairing`` (eqs. (1), (59)-(61)), ``pressure_form`` (eq. (5),
     (62) or (71)), ``background_pressure``, and ``relax`` sweeps of the initial relaxation of
     :func:`taisph.scenes.relax.relax_packing` (shifting rule of Lind et al. 2012 with
@@ -170,6 +188,13 @@ def mixed_radius_rest(*, dim: int = 2, dx: float = 0.025, ratio: int = 2, width:
     hydrostatic density (eq. (58), as the tank); False: eq. (47)'s rho0 dx^d.
     ``coarse_walls``: the walls below and right of the coarse half on the coarse lattice
     (False: fine walls all round, as before).
+    ``grade``: the fine particles (fluid and walls) within ``grade`` coarse spacings of the
+    interface get radii graded linearly up to the coarse radius at it (their masses kept), so
+    that h rises to the coarse h across a band instead of jumping (0: a sharp jump).
+    ``kernel_sum_correction``: the sweeps of eq. (81) (``Scene.kernel_sum_correction``; 0: off),
+    the zeroth-order correction of the pressure term at the jump; None: 2 with the symmetric
+    form, 0 with another ``pressure_form`` (which it does not correct). A step costs 1.93 times
+    as much with 2 sweeps, 3.11 with 4 (dx = 0.025, one thread: benchmarks/mixed_cost.py).
     """
     _dim(dim, (2, 3))
     if isinstance(ratio, bool) or not isinstance(ratio, int) or ratio < 1:
@@ -203,6 +228,8 @@ def mixed_radius_rest(*, dim: int = 2, dx: float = 0.025, ratio: int = 2, width:
               density="continuity", delta=delta, av_alpha=av_alpha, alpha=alpha, t_end=t_end,
               kernel=kernel, h_pairing=h_pairing, pressure_form=pressure_form,
               background_pressure=background_pressure,
+              kernel_sum_correction=(2 if pressure_form == "symmetric" else 0)
+              if kernel_sum_correction is None else kernel_sum_correction,
               domain=(tuple(-pad for _ in lo), tuple(v + pad for v in top)),
               description=f"water at rest, particles of radius ratio {ratio}")
     rho = hydrostatic_density(s, depth)
@@ -228,6 +255,11 @@ def mixed_radius_rest(*, dim: int = 2, dx: float = 0.025, ratio: int = 2, width:
         s.add_wall_box(lo, top, coarse, layers=c_layers, open_top=True, m=wall_mass(coarse),
                        block="coarse walls")
         _keep_part(s._parts[-1], s._parts[-1]["x"][:, 0] > width / 2)
+    if isinstance(grade, bool) or not (isinstance(grade, (int, float)) and math.isfinite(grade)
+                                       and grade >= 0):
+        raise bad("grade", grade, "a number of coarse spacings >= 0 (0: a sharp jump)")
+    if grade > 0 and ratio > 1:
+        _grade_radii(s, width / 2, grade * coarse)
     if isinstance(relax, bool) or not isinstance(relax, int) or relax < 0:
         raise bad("relax", relax, "a number of relaxation sweeps >= 0 (0: the plain lattices)")
     if relax:
