@@ -63,3 +63,44 @@ def refused_in_one_line(argv, capsys) -> str:
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
     return err
+
+
+def assert_rows_lanes_fused_agree(make, monkeypatch, steps=30) -> dict:
+    """``make()``'s scene run with each pair evaluated from both sides row by row (lanes 0),
+    then once, row by row and in lanes of 3 and 4, with the fused step and (lanes 4) with the
+    separate kernels: every snapshot array equal bit for bit. Returns the first run's snapshot."""
+    monkeypatch.setenv("TAISPH_LANES", "0")
+    sim = taisph.Simulation(make(), precision="f64", half_pairs=False)
+    sim.run(steps=steps)
+    both = sim.snapshot()
+    sim.close()
+    for lanes, fuse in ((0, True), (3, True), (4, True), (4, False)):
+        monkeypatch.setenv("TAISPH_LANES", str(lanes))
+        sim = taisph.Simulation(make(), precision="f64", half_pairs=True)
+        assert sim.solver.lanes == lanes
+        sim._fuse = fuse
+        sim.run(steps=steps)
+        once = sim.snapshot()
+        for k in once:
+            if isinstance(once[k], np.ndarray):
+                np.testing.assert_array_equal(once[k], both[k],
+                                              err_msg=f"lanes {lanes} fuse {fuse}: {k}")
+        sim.close()
+    return both
+
+
+def assert_resume_equals_uninterrupted(make, tmp_path, steps=20):
+    """``make()``'s scene: 2 x ``steps`` in one go against ``steps``, a checkpoint, and a resume
+    of ``steps`` more: every snapshot array equal bit for bit. Returns the resumed simulation."""
+    full = taisph.Simulation(make(), precision="f64")
+    full.run(steps=steps)
+    ck = full.checkpoint(tmp_path / "c.npz")
+    full.run(steps=steps)
+    again = taisph.Simulation.from_checkpoint(ck)
+    again.run(steps=steps)
+    a, b = full.snapshot(), again.snapshot()
+    for k in a:
+        if isinstance(a[k], np.ndarray):
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    full.close()
+    return again

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import taisph
-from conftest import periodic_box
+from conftest import assert_resume_equals_uninterrupted, assert_rows_lanes_fused_agree, periodic_box
 from taisph.errors import TaisphError
 from taisph.scenes.water import stable_lattice_alpha
 
@@ -57,23 +57,9 @@ def _moving_tank():
 def test_rows_lanes_fused_and_separate_agree_bit_for_bit(make, monkeypatch):
     """With the correction: the pairs evaluated from both sides, once row by row (lanes 0), in
     lanes of 3 and 4, and the fused step against the separate kernels, give the same run."""
-    monkeypatch.setenv("TAISPH_LANES", "0")
-    sim = taisph.Simulation(make(), precision="f64", half_pairs=False)
-    sim.run(steps=30)
-    both = sim.snapshot()
-    assert sim.solver.gradient_correction and np.abs(both["a"]).max() > 0
-    for lanes, fuse in ((0, True), (3, True), (4, True), (4, False)):
-        monkeypatch.setenv("TAISPH_LANES", str(lanes))
-        sim = taisph.Simulation(make(), precision="f64", half_pairs=True)
-        assert sim.solver.lanes == lanes
-        sim._fuse = fuse
-        sim.run(steps=30)
-        once = sim.snapshot()
-        for k in once:
-            if isinstance(once[k], np.ndarray):
-                np.testing.assert_array_equal(once[k], both[k],
-                                              err_msg=f"lanes {lanes} fuse {fuse}: {k}")
-        sim.close()
+    assert make().gradient_correction
+    both = assert_rows_lanes_fused_agree(make, monkeypatch)
+    assert np.abs(both["a"]).max() > 0
 
 
 def test_the_correction_changes_the_run():
@@ -112,17 +98,8 @@ def test_momentum_conserved_with_the_correction():
 def test_resume_reproduces_the_uninterrupted_run(tmp_path):
     """L is derived from the positions each evaluation (not checkpointed): a run resumed from a
     checkpoint equals the uninterrupted one bit for bit."""
-    full = taisph.Simulation(_moving_tank(), precision="f64")
-    full.run(steps=20)
-    ck = full.checkpoint(tmp_path / "c.npz")
-    full.run(steps=20)
-    again = taisph.Simulation.from_checkpoint(ck)
+    again = assert_resume_equals_uninterrupted(_moving_tank, tmp_path)
     assert again.solver.gradient_correction
-    again.run(steps=20)
-    a, b = full.snapshot(), again.snapshot()
-    for k in a:
-        if isinstance(a[k], np.ndarray):
-            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
 def test_the_watchdog_diagnosis_sees_the_correction():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import taisph
-from conftest import periodic_box
+from conftest import assert_resume_equals_uninterrupted, assert_rows_lanes_fused_agree
 from taisph.errors import TaisphError
 from test_operators import C0, DX, RHO0, _block
 
@@ -43,7 +43,8 @@ def test_a_uniform_pressure_at_the_jump(sweeps):
         assert np.abs(a[side]).max() < bound * scale, np.abs(a[side]).max() / scale
     h = np.where(x[:, 0] < 0.5, 1.215 * DX, 2.43 * DX)
     s_h = np.linalg.norm(a[jump], axis=1) * rho[jump] * h[jump] / (2.0 * p)
-    print(f"FIGURE uniform pressure, {sweeps} sweeps: largest |S~_i| h_i at the jump {s_h.max():.4g}")
+    print(f"FIGURE uniform pressure, {sweeps} sweeps: largest |S~_i| h_i at the jump "
+          f"{s_h.max():.4g}")
     assert s_h.max() < at_jump, s_h.max()
     if sweeps == 0:
         assert s_h.max() > 0.09
@@ -64,44 +65,21 @@ def test_a_linear_pressure_away_from_the_jump_is_nearly_unchanged():
 
 def test_momentum_conserved_with_the_correction():
     """(psi_i - psi_j) W_ij is antisymmetric: total linear momentum is conserved to round-off
-    in a periodic jittered 1:2 box with random velocities (150 steps)."""
-    scene = periodic_box(2, 24, rad_ratio=2, jitter=0.2, av_alpha=0.5, av_beta=0.5, c0=15.0,
-                         density="continuity", eos="tait", nu=0.01, kernel_sum_correction=3)
-    rng = np.random.default_rng(0)
-    for part in scene._parts:
-        part["v"] = rng.normal(0.0, 0.3, part["v"].shape)
-    sim = taisph.Simulation(scene, precision="f64")
-    p0 = sim.totals()["momentum"]
-    snap = sim.snapshot()
-    scale = float(np.sum(snap["m"] * np.linalg.norm(snap["v"], axis=1)))
-    sim.run(steps=150)
-    drift = float(np.abs(sim.totals()["momentum"] - p0).max() / scale)
+    in the periodic jittered 1:2 box of tests/test_conservation.py with random velocities (150
+    steps)."""
+    from test_conservation import _mixed_momentum_drift
+
+    drift = _mixed_momentum_drift(kernel_sum_correction=3)
     print(f"FIGURE momentum drift kernel_sum_correction: {drift:.3g}")
     assert drift < 1e-14, drift
-    assert np.abs(sim.snapshot()["v"] - snap["v"]).max() > 0.05
-    assert np.abs(sim.solver.psi.to_numpy()[: sim.n]).max() > 1e-3  # the correction acted
 
 
 def test_rows_lanes_fused_and_separate_agree_bit_for_bit(monkeypatch):
     """With the correction: the pairs evaluated from both sides, once row by row (lanes 0), in
     lanes of 3 and 4, and the fused step against the separate kernels, give the same run."""
-    monkeypatch.setenv("TAISPH_LANES", "0")
-    sim = taisph.Simulation(_moving_mixed_tank(), precision="f64", half_pairs=False)
-    sim.run(steps=30)
-    both = sim.snapshot()
-    assert sim.solver.kernel_sum_correction == 2 and np.abs(both["a"]).max() > 0
-    for lanes, fuse in ((0, True), (3, True), (4, True), (4, False)):
-        monkeypatch.setenv("TAISPH_LANES", str(lanes))
-        sim = taisph.Simulation(_moving_mixed_tank(), precision="f64", half_pairs=True)
-        assert sim.solver.lanes == lanes
-        sim._fuse = fuse
-        sim.run(steps=30)
-        once = sim.snapshot()
-        for k in once:
-            if isinstance(once[k], np.ndarray):
-                np.testing.assert_array_equal(once[k], both[k],
-                                              err_msg=f"lanes {lanes} fuse {fuse}: {k}")
-        sim.close()
+    assert _moving_mixed_tank().kernel_sum_correction == 2
+    both = assert_rows_lanes_fused_agree(_moving_mixed_tank, monkeypatch)
+    assert np.abs(both["a"]).max() > 0
 
 
 def test_the_correction_changes_the_run_and_more_sweeps_change_it_again():
@@ -117,17 +95,8 @@ def test_the_correction_changes_the_run_and_more_sweeps_change_it_again():
 def test_resume_reproduces_the_uninterrupted_run(tmp_path):
     """psi is derived from the state at each evaluation (from 0, not checkpointed): a resumed
     run equals the uninterrupted one bit for bit."""
-    full = taisph.Simulation(_moving_mixed_tank(), precision="f64")
-    full.run(steps=20)
-    ck = full.checkpoint(tmp_path / "c.npz")
-    full.run(steps=20)
-    again = taisph.Simulation.from_checkpoint(ck)
+    again = assert_resume_equals_uninterrupted(_moving_mixed_tank, tmp_path)
     assert again.solver.kernel_sum_correction == 2
-    again.run(steps=20)
-    a, b = full.snapshot(), again.snapshot()
-    for k in a:
-        if isinstance(a[k], np.ndarray):
-            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
 def test_the_watchdog_diagnosis_sees_the_correction():
