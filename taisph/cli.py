@@ -373,7 +373,8 @@ def _add_resume_parser(sub) -> None:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_procs_argument(r, "as many ranks as the run that wrote the checkpoint, at most one a "
                            "core, where mpi4py is installed (not with --arch gpu, "
-                           "TAISPH_THREADS set or a scene with gradient_correction)")
+                           "TAISPH_THREADS set or a scene with gradient_correction or "
+                           "kernel_sum_correction)")
 
 
 def cmd_resume(args) -> int:
@@ -463,7 +464,8 @@ def make_parser() -> argparse.ArgumentParser:
     _add_procs_argument(r, f"one rank a core where mpi4py is installed and the scene has "
                            f"{launch.AUTO_MIN_PARTICLES} particles or more (not with --render, "
                            "--live, --arch gpu, TAISPH_THREADS set or a scene with "
-                           "gradient_correction, the 2-D hydrostatic tank's default)")
+                           "gradient_correction, the 2-D hydrostatic tank's default, or "
+                           "kernel_sum_correction, mixed_radius_rest's)")
     _add_output_args(r)
     _add_checkpoint_arguments(r)
     _add_resume_parser(sub)

@@ -119,11 +119,11 @@ class Stage:
 def fused_stages(solver, integ, predict=True):
     """The stages of a step whose neighbour lists stay valid, in order, with what each reads
     of its neighbours and writes of its particle (docs/equations.md: eqs. (38), (3), (6),
-    (33)-(35), (5), (4), (7), (39) and the statistics of eqs. (41)-(43))."""
+    (33)-(35), (79), (81), (5), (4), (7), (39) and the statistics of eqs. (41)-(43))."""
     s = solver
     own = ("x", "v", "rho", "e", "p", "pr2", "vol", "rad", "kgc", "psi")
     fluid = {f"fluid.{k}" for k in own}
-    wall = {f"wall.{k}" for k in ("p", "rho", "pr2", "vol", "vw")}
+    wall = {f"wall.{k}" for k in ("p", "rho", "pr2", "vol", "vw", "psi")}
     out = []
     if predict:
         out.append(Stage("predict", lambda i, env: integ.predict_one(i, env.dt),
@@ -154,8 +154,9 @@ def fused_stages(solver, integ, predict=True):
                              reads={"fluid.x", "wall.x", "fluid.rho", "wall.rho", "fluid.rad",
                                     "wall.rad", "fluid.psi", "wall.psi"},
                              writes={"fluid.psi_next"}))
+            # (its own loop: the sweep before reads the psi it overwrites)
             out.append(Stage("psi copy", lambda i, env: s.kernel_sum_copy_one(i),
-                             reads={"fluid.psi_next"}, writes={"fluid.psi"}))
+                             writes={"fluid.psi"}))
     if s.half_pairs:
         if s.lanes > 0:
             out.append(Stage("pairs", lambda blk, env: s._store_lanes(blk, env.cutoff),
@@ -189,7 +190,8 @@ def make_fused_step(solver, integ, real, predict=True, prologue=None):
     """One kernel for a whole step whose neighbour lists stay valid, generated from the stages
     of :func:`fused_stages`: adjacent stages that read nothing the others write of a neighbour
     share one loop (:func:`group_stages`: 3 loops with stored pair terms, 4 without, one
-    more with the gradient correction's stage, instead of 8 kernels), the same arithmetic in
+    more with the gradient correction's stage and two more a sweep of eq. (81), instead of 8
+    kernels), the same arithmetic in
     the same order as the separate kernels (bit-identical, tests/test_neighbors.py), without
     a launch and a return to Python between them. ``predict=False``: the step after the predictor, for MPI ranks that exchange ghosts
     in between. Returns ``fused_step(dt, ns, cutoff, out)``, which writes the statistics into

@@ -76,8 +76,9 @@ class Scene:
     kernel_sum_correction: sweeps (0: off; 1-16) of the zeroth-order correction of the symmetric
     pressure term, eq. (81): each pair's grad_i W_ij plus (psi_i - psi_j) W_ij, psi chosen by that
     many Jacobi sweeps so that sum_j V_j (grad_i W_ij + (psi_i - psi_j) W_ij) -> 0 where the kernel
-    is full: a uniform pressure then gives (almost) no force at a resolution jump, and the pair
-    force stays antisymmetric (linear momentum conserved; not angular, the force leaves x_ij).
+    is full: the force a uniform pressure leaves at a 1:2 jump falls to 0.43 of it after one
+    sweep, 0.20 after four, and the pair force stays antisymmetric (linear momentum conserved;
+    not angular, the force leaves x_ij).
     One more pass over the neighbours per sweep; needs pressure_form='symmetric' and no
     gradient_correction; one process only (refused on MPI ranks).
     av_alpha, av_beta: Monaghan (1992) artificial viscosity.  av_form: its form, 'monaghan1992'
@@ -434,7 +435,8 @@ class Scene:
                 raise bad("kernel_sum_correction", k, "0 unless pressure_form='symmetric' and "
                           "gradient_correction=False (eq. (81) corrects the plain symmetric "
                           f"term; pressure_form is {self.pressure_form!r}, gradient_correction "
-                          f"{self.gradient_correction})")
+                          f"{self.gradient_correction}; mixed_radius_rest turns it on by "
+                          "default: --set kernel_sum_correction=0)")
         if self.conduction and not self.energy:
             raise bad("conduction", self.conduction, "0 unless energy=True (it conducts e)")
         if self.eos == "ideal_gas" and not self.energy:

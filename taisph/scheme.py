@@ -652,9 +652,11 @@ class WCSPH(rt_constants.RuntimeConstants):
 
     @ti.func
     def kernel_sum_sweep_one(self, i, ns, cutoff):
-        """One Jacobi sweep of eq. (81) for fluid particle i: psi'_i = psi_i - b_i S~_i / k_i,
-        b_i = 1 with a full kernel (k_i >= KSC_FULL), 0 at a free surface (k_i <= KSC_NONE), a
-        ramp between (there S_i is the surface's own, as eq. (79)'s guard leaves L_i = I)."""
+        """One Jacobi sweep of eq. (81) for fluid particle i: psi'_i = psi_i - b_i S~_i / k_i.
+        b_i scales the sweep's step: 1 with a full kernel (k_i >= KSC_FULL), 0 at a free
+        surface (k_i <= KSC_NONE: psi stays 0 there, whose S_i is the surface's own, as eq.
+        (79)'s guard leaves L_i = I), a ramp between, where the few sweeps correct part of S~_i
+        (a step factor, not a blend of the fixed point: more sweeps correct more of it)."""
         if self.kind[i] == FLUID:
             h_i = self.h_of(i)
             acc = ti.Struct(S=ti.Vector.zero(float, self.dim), h_i=h_i, psi_i=self.psi[i],

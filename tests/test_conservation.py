@@ -33,7 +33,9 @@ def test_momentum_conserved_with_mixed_radii(precision, density):
     assert np.abs(sim.snapshot()["v"] - snap["v"]).max() > 0.05
 
 
-def _mixed_momentum_drift(precision="f64", density="continuity", **kw):
+def _mixed_momentum_drift(precision="f64", density="continuity", keep=None, **kw):
+    """The periodic jittered 1:2 box with random velocities: the momentum change after 150
+    steps relative to sum m |v| (``keep``: a list the simulation is appended to)."""
     scene = periodic_box(2, 24, rad_ratio=2, jitter=0.2, av_alpha=0.5, av_beta=0.5,
                          density=density, eos="tait", nu=0.01, **kw)
     scene = random_velocities(scene, 0.3)
@@ -42,6 +44,8 @@ def _mixed_momentum_drift(precision="f64", density="continuity", **kw):
     snap = sim.snapshot()
     scale = float(np.sum(snap["m"] * np.linalg.norm(snap["v"], axis=1)))
     sim.run(steps=150)
+    if keep is not None:
+        keep.append(sim)
     return float(np.abs(sim.totals()["momentum"] - p0).max() / scale)
 
 
@@ -201,11 +205,13 @@ def test_angular_momentum_conserved_with_mixed_radii(kw):
     assert drift < 1e-13, drift  # measured 0 to 2.8e-16
 
 
-@pytest.mark.parametrize("kw", [{"nu": 0.01}, {"gradient_correction": True}],
-                         ids=["morris_viscosity", "gradient_correction"])
+@pytest.mark.parametrize("kw", [{"nu": 0.01}, {"gradient_correction": True},
+                                {"kernel_sum_correction": 2}],
+                         ids=["morris_viscosity", "gradient_correction", "kernel_sum_correction"])
 def test_angular_momentum_is_not_conserved_by_non_central_forces(kw):
-    """Morris et al.'s (1997) viscosity (eq. (29): the force along v_ij) and the kernel-gradient
-    correction (eq. (78): Lbar_ij grad W_ij off x_ij) break angular momentum: the same disc
+    """Morris et al.'s (1997) viscosity (eq. (29): the force along v_ij), the kernel-gradient
+    correction (eq. (78): Lbar_ij grad W_ij off x_ij) and the zeroth-order correction (eq. (81):
+    (psi_i - psi_j) W_ij off x_ij) break angular momentum: the same disc
     drifts by many orders more than round-off (and this test shows the measure can fail)."""
     drift = _angular_momentum_drift(**kw)
     print(f"FIGURE angular momentum drift {kw}: {drift:.3g}")

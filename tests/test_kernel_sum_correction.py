@@ -21,12 +21,12 @@ def _moving_mixed_tank(sweeps=2):
 
 
 # sweeps -> (largest |S~_i| h_i at the jump, largest |a| / scale on the fine half, on the coarse
-# half); measured 0.0959 / 2.7e-15 / 1e-15 (plain), 0.0415 / 2.7e-15 / 2.3e-4 (one sweep),
-# 0.0190 / 4.2e-5 / 5.4e-3 (four). psi spreads about one support per sweep from where S != 0:
-# the jump and the block's outer rows, where the kernel sum passes 0.9-0.95 and the blend
-# corrects part of the edge's S (the coarse half's largest: the particle 3 coarse spacings from
-# two outer edges, at (0.825, 0.825)).
-SWEEPS = {0: (0.1, 1e-12, 1e-12), 1: (0.045, 1e-12, 5e-4), 4: (0.02, 1e-4, 0.01)}
+# half); measured 0.0415 / 2.7e-15 / 2.3e-4 (one sweep), 0.0190 / 4.2e-5 / 5.4e-3 (four); the
+# plain form's 0.0959 is tests/test_operators.py's. psi spreads about one support per sweep
+# from where S != 0: the jump and the block's outer rows, where the kernel sum passes 0.9-0.95
+# and the scaled steps correct part of the edge's S (the coarse half's largest: the particle 3
+# coarse spacings from two outer edges, at (0.825, 0.825)).
+SWEEPS = {1: (0.045, 1e-12, 5e-4), 4: (0.02, 1e-4, 0.01)}
 
 
 @pytest.mark.parametrize("sweeps", list(SWEEPS))
@@ -46,14 +46,12 @@ def test_a_uniform_pressure_at_the_jump(sweeps):
     print(f"FIGURE uniform pressure, {sweeps} sweeps: largest |S~_i| h_i at the jump "
           f"{s_h.max():.4g}")
     assert s_h.max() < at_jump, s_h.max()
-    if sweeps == 0:
-        assert s_h.max() > 0.09
 
 
 def test_a_linear_pressure_away_from_the_jump_is_nearly_unchanged():
     """On the fine half S_i = 0 and psi = 0 after one sweep: the gradient is the plain form's
     kappa grad p (eq. (57)) to 3e-7 (measured); on the coarse half up to 0.0133 at the particle
-    3 coarse spacings from two outer edges (the blend's share of the edge, see above)."""
+    3 coarse spacings from two outer edges (the scaled steps' share of the edge, see above)."""
     from test_operators import EPS, KAPPA, _linear_rho
 
     x, a, rho, (left, right, jump) = _block(rho=_linear_rho, kernel_sum_correction=1)
@@ -69,9 +67,12 @@ def test_momentum_conserved_with_the_correction():
     steps)."""
     from test_conservation import _mixed_momentum_drift
 
-    drift = _mixed_momentum_drift(kernel_sum_correction=3)
+    sims = []
+    drift = _mixed_momentum_drift(kernel_sum_correction=3, keep=sims)
     print(f"FIGURE momentum drift kernel_sum_correction: {drift:.3g}")
     assert drift < 1e-14, drift
+    sim = sims[0]
+    assert np.abs(sim.solver.psi.to_numpy()[: sim.n]).max() > 1e-3  # the correction acted
 
 
 def test_rows_lanes_fused_and_separate_agree_bit_for_bit(monkeypatch):

@@ -107,8 +107,10 @@ def test_sigint_at_random_points_keeps_the_process_and_the_run_exact():
                 built_hits += 1
             tm.join()
         sim = taisph.Simulation(scene())   # a new Simulation works
-        sim.step()  # compiles
-        t1 = time.perf_counter(); sim.run(steps=3); one = (time.perf_counter() - t1) / 3
+        sim.run(steps=3)  # compiles, builds the lists
+        # the time of one step, over 10 warm ones (3 just after the compile could take longer than
+        # the whole run left: on a loaded machine every alarm then fired after it, hits = 0)
+        t1 = time.perf_counter(); sim.run(steps=10); one = (time.perf_counter() - t1) / 10
         hits, consistent = 0, True
         while sim.step_count < N:
             tm = interrupt_after(rng.uniform(0.0, 3 * one))

@@ -120,7 +120,7 @@ def test_taylor_green_decay_rate():
     assert amps[-1] == pytest.approx(math.exp(-exact * 0.4), rel=0.03)
 
 
-@pytest.mark.xfail(strict=True, reason="plain WCSPH without shifting: the tensile instability "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="plain WCSPH without shifting: the tensile instability "
                    "clumps the particles and the vortex decays far too fast (the reason the "
                    "scene turns shifting on); a scheme that fixes it makes this pass: then "
                    "drop the mark")

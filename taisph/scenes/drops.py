@@ -255,8 +255,9 @@ def mixed_radius_rest(*, dim: int = 2, dx: float = 0.025, ratio: int = 2, width:
         s.add_wall_box(lo, top, coarse, layers=c_layers, open_top=True, m=wall_mass(coarse),
                        block="coarse walls")
         _keep_part(s._parts[-1], s._parts[-1]["x"][:, 0] > width / 2)
-    if isinstance(grade, bool) or not (isinstance(grade, (int, float)) and math.isfinite(grade)
-                                       and grade >= 0):
+    from ..values import is_number
+
+    if not is_number(grade) or not math.isfinite(grade) or grade < 0:
         raise bad("grade", grade, "a number of coarse spacings >= 0 (0: a sharp jump)")
     if grade > 0 and ratio > 1:
         _grade_radii(s, width / 2, grade * coarse)
