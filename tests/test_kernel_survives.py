@@ -82,6 +82,9 @@ def test_sigint_at_random_points_keeps_the_process_and_the_run_exact():
         # a real SIGINT, sent from an alarm at a random moment (a timer thread would wait for
         # the GIL, ~5 ms, and miss the short steps)
         signal.signal(signal.SIGALRM, lambda *a: os.kill(pid, signal.SIGINT))
+        # Ctrl-C's own handler, also where this process inherited SIGINT ignored (a suite started
+        # in the background by a shell without job control: then no alarm interrupted anything)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
         class interrupt_after:
             def __init__(self, delay):
@@ -107,10 +110,8 @@ def test_sigint_at_random_points_keeps_the_process_and_the_run_exact():
                 built_hits += 1
             tm.join()
         sim = taisph.Simulation(scene())   # a new Simulation works
-        sim.run(steps=3)  # compiles, builds the lists
-        # the time of one step, over 10 warm ones (3 just after the compile could take longer than
-        # the whole run left: on a loaded machine every alarm then fired after it, hits = 0)
-        t1 = time.perf_counter(); sim.run(steps=10); one = (time.perf_counter() - t1) / 10
+        sim.step()  # compiles
+        t1 = time.perf_counter(); sim.run(steps=3); one = (time.perf_counter() - t1) / 3
         hits, consistent = 0, True
         while sim.step_count < N:
             tm = interrupt_after(rng.uniform(0.0, 3 * one))
