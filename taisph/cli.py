@@ -314,9 +314,17 @@ def cmd_validate(args) -> int:
     from .validate.report import print_table, write_report
     from .validate.runner import KERNELS, PRECISIONS, RESOLUTIONS, parse_list, sweep
 
-    for name in args.cases:
-        if name not in vcases.CASES:
-            raise TaisphError(f"case {name!r} is not known: one of {', '.join(vcases.CASES)}")
+    picked = vcases.select(args.cases, args.variants)  # unknown names: an error naming them
+    if args.list:
+        for name, case in vcases.CASES.items():
+            print(f"{name}: {case.reference}; primary {case.primary}")
+            for v, var in case.variants.items():
+                at = "" if var.resolutions is None else f" ({', '.join(var.resolutions)} only)"
+                print(f"  {name}:{v}  {var.about}{at}")
+        return 0
+    if args.out is None:
+        raise TaisphError("--out is required to run the sweep: give a directory for results.csv, "
+                          f"report.md and the plots (it would run {len(picked)} case setting(s))")
     resolutions = parse_list("--resolutions", args.resolutions, RESOLUTIONS, RESOLUTIONS)
     precisions = parse_list("--precision", args.precision, PRECISIONS, ["f64"])
     kernels = parse_list("--kernel", args.kernel, KERNELS, [None])  # None: the scene's own
@@ -328,7 +336,7 @@ def cmd_validate(args) -> int:
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     rows, plots = sweep(args.cases or None, resolutions=resolutions, precisions=precisions,
                         kernels=kernels, quick=args.quick, arch=args.arch,
-                        scene_overrides=overrides, log=log)
+                        scene_overrides=overrides, log=log, variants=args.variants)
     elapsed = time.perf_counter() - t0
     command = "taisph validate " + " ".join(args.argv_text)
     write_report(rows, plots, out, command=command, elapsed=elapsed)
@@ -341,14 +349,21 @@ def cmd_validate(args) -> int:
 def _add_validate_parser(sub) -> None:
     v = sub.add_parser("validate", help="run the validation cases against their references, "
                                         "write results.csv, speed_vs_error.png, report.md")
-    v.add_argument("cases", nargs="*", metavar="CASE", help="cases to run (default: all)")
+    v.add_argument("cases", nargs="*", metavar="CASE",
+                   help="cases to run (default: all), or CASE:VARIANT for one of a case's "
+                        "alternative schemes (listed with --list)")
+    v.add_argument("--variants", action="store_true",
+                   help="also run every variant of the cases given (of all without CASE), "
+                        "reported beside each case's default")
+    v.add_argument("--list", action="store_true",
+                   help="list the cases and their variants, and run nothing")
     v.add_argument("--resolutions", default=None, help="comma list of coarse,medium,fine")
     v.add_argument("--precision", default=None, help="comma list of f32,f64 (default f64)")
     v.add_argument("--kernel", default=None,
                    help="comma list of cubic,wendland (default: each scene's own kernel)")
     v.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scene parameter in every case (e.g. shifting=0)")
-    v.add_argument("--out", required=True, help="output directory")
+    v.add_argument("--out", default=None, help="output directory (required to run)")
     v.add_argument("--quick", action="store_true", help="the coarse setting of every case, shortened")
     v.add_argument("--arch", choices=["cpu", "gpu"], default="cpu")
     v.add_argument("--quiet", action="store_true", help="no line per run on stderr")

@@ -165,10 +165,86 @@ def test_validate_command_writes_table_and_files(tmp_path, capsys):
     (["validate", "--resolutions", "coarse,ultra"], "--resolutions 'ultra'"),
     (["validate", "--precision", "f16"], "--precision 'f16'"),
     (["validate", "--kernel", "gauss"], "--kernel 'gauss'"),
-    (["validate", "no_such_case"], "case 'no_such_case'"),
+    (["validate", "no_such_case"], "case='no_such_case'"),
+    (["validate", "sod:no_such_variant"], "variant='sod:no_such_variant'"),
+    (["validate", "no_such_case:default"], "case='no_such_case'"),
 ])
 def test_validate_bad_arguments(tmp_path, capsys, argv, needle):
     rc = main(argv + ["--out", str(tmp_path / "x"), "--quiet"])
     assert rc == 2
     err = capsys.readouterr().err
     assert needle in err and ("allowed" in err or "one of" in err), err
+
+
+# variant -> the quick bounds of its case that the variant (the scheme before the fix) breaks:
+# each fix's bounds are measured to fail without it (figures in QUICK_BOUNDS' comments)
+OLD_SCHEME_FAILS = {
+    ("hydrostatic_tank", "plain_gradient"): ("p_l2", "p_l2_wc", "p_linf"),
+    ("mixed_radius_rest", "sharp"): ("v_max", "drift_p95_dx", "drift_dx"),
+    ("mixed_radius_rest_4", "sharp"): ("v_max", "drift_p95_dx", "drift_dx"),
+}
+
+
+@pytest.mark.parametrize("name,variant", list(OLD_SCHEME_FAILS), ids=lambda v: str(v))
+def test_quick_bounds_fail_without_the_fix(name, variant):
+    """The quick bounds discriminate: the variant that undoes a case's fix (the plain kernel
+    gradient; the sharp, uncorrected radius jump) runs and breaks the bounds the default meets."""
+    row, _ = run_one(CASES[name], "coarse", quick=True, precision="f64", variant=variant)
+    assert row["status"] == "ok" and row["variant"] == variant, row["status"]
+    for metric in OLD_SCHEME_FAILS[(name, variant)]:
+        assert row[metric] > QUICK_BOUNDS[name][metric], (metric, row[metric])
+
+
+def test_variants_are_selected_by_name_and_change_the_scene():
+    """``CASE`` is its default scheme, ``--variants`` adds the case's variants, ``CASE:NAME``
+    picks one; every declared variant builds a scene other than the default's (its keywords
+    take effect) and names what it changes."""
+    from taisph.validate import DEFAULT, select
+
+    assert select() == [(n, DEFAULT) for n in CASES]
+    assert select(["sod"]) == [("sod", DEFAULT)]
+    assert select(["sod"], variants=True) == [("sod", DEFAULT)] + [("sod", v) for v in CASES["sod"].variants]
+    assert select(["sod:conduction", "sod:conduction", "sod"]) == [("sod", "conduction"), ("sod", DEFAULT)]
+    every = select(variants=True)
+    assert sum(len(c.variants) for c in CASES.values()) + len(CASES) == len(every)
+    assert sum(1 for c in CASES.values() if c.variants) >= 6
+    for name, case in CASES.items():
+        dx = case.resolutions["coarse"]
+        base = case.build(dx).validate()
+        for v, var in case.variants.items():
+            assert var.about and set(var.resolutions or case.resolutions) <= set(case.resolutions)
+            scene = case.build(dx, **var.overrides)
+            arrays = scene.validate()
+            changed = any(getattr(scene, k, None) != getattr(case.build(dx), k, None)
+                          for k in var.overrides if hasattr(scene, k))
+            changed = changed or any(not np.array_equal(arrays[k], base[k]) for k in base
+                                     if isinstance(base[k], np.ndarray) and k in arrays
+                                     and arrays[k].shape == base[k].shape) \
+                or any(arrays[k].shape != base[k].shape for k in base if k in arrays
+                       and isinstance(base[k], np.ndarray))
+            assert changed, f"{name}:{v} builds the default scene"
+
+
+def test_variant_rows_keep_their_own_orders_and_table(tmp_path):
+    """Orders are taken within one variant (never between a variant and the default), and the
+    report puts each variant beside the default with its speed ratio."""
+    from taisph.validate.report import write_report
+    from taisph.validate.runner import add_orders
+
+    def row(variant, res, dx, err, speed):
+        return {"case": "sod", "variant": variant, "status": "ok", "resolution": res, "dx": dx,
+                "kernel": "cubic", "precision": "f64", "primary_metric": "rho_l1",
+                "primary_error": err, "rho_l1": err, "particles": int(1 / dx), "steps": 10,
+                "wall_seconds": 2.0, "compile_seconds": 1.0, "particle_steps_per_second": speed}
+
+    rows = [row("default", "coarse", 0.01, 0.008, 1e5), row("default", "medium", 0.005, 0.004, 1e5),
+            row("conduction", "coarse", 0.01, 0.004, 5e4), row("conduction", "medium", 0.005, 0.001, 5e4)]
+    add_orders(rows)
+    assert rows[1]["order_rho_l1"] == pytest.approx(1.0) and rows[3]["order_rho_l1"] == pytest.approx(2.0)
+    assert "order_rho_l1" not in rows[2]
+    write_report(rows, {}, tmp_path)
+    report = (tmp_path / "report.md").read_text()
+    assert "`taisph validate sod:NAME`" in report and "artificial conductivity" in report
+    line = next(ln for ln in report.splitlines() if ln.startswith("| conduction | medium"))
+    assert "| 0.5 |" in line and "| 0.001 |" in line, line
+    assert list(csv.DictReader(open(tmp_path / "results.csv")))[2]["variant"] == "conduction"

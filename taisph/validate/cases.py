@@ -15,6 +15,7 @@ Every case names one ``primary`` metric: the error plotted against wall time in
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,6 +27,20 @@ from . import exact, metrics, reference
 
 class SceneMissing(TaisphError):
     """The scene a case needs is not in ``taisph.scenes`` (yet)."""
+
+
+DEFAULT = "default"  # the name of a case's own scheme among its variants
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A named alternative scheme of a case (issue 15: each candidate fix measured as a variant,
+    speed and error side by side): the scene keywords it changes, what that means (with its
+    equation), and the resolutions it runs at (None: all the sweep's)."""
+
+    overrides: dict
+    about: str
+    resolutions: tuple | None = None
 
 
 def spacing_of(snap, dim) -> float:
@@ -51,6 +66,22 @@ class Case:
     reference = ""               # where the reference comes from (Author+Year)
     not_errors: tuple = ()       # metrics that are measurements, not errors (no convergence order)
     x_label, y_label = "", ""
+    variants: dict = {}          # name -> Variant: alternative schemes (``CASE:NAME``, --variants)
+    headline: tuple = ()         # the metrics the report's variant table shows (primary first)
+
+    def headline_metrics(self) -> list[str]:
+        return [self.primary] + [m for m in self.headline if m != self.primary]
+
+    def variant(self, name: str) -> Variant:
+        """The variant called ``name`` (``default``: the case as it stands, no overrides)."""
+        if name == DEFAULT:
+            return Variant({}, "the case's own scheme (the scene's defaults)")
+        if name not in self.variants:
+            from ..errors import bad
+
+            raise bad("variant", f"{self.name}:{name}",
+                      f"one of {', '.join(f'{self.name}:{v}' for v in [DEFAULT, *self.variants])}")
+        return self.variants[name]
 
     # -------------------------------------------------------------- building
     def build(self, dx: float, kernel: str | None = None, **extra):
@@ -130,6 +161,14 @@ class HydrostaticTank(Case):
     reference = "hydrostatics: p = rho0 g (H - y)"
     not_errors = ("sinking_dx",)
     x_label, y_label = "p / (rho0 g H)", "y / H"
+    headline = ("p_l2", "p_l2_wc", "disp_p95_dx", "drift_dx", "sinking_dx")
+    variants = {
+        "plain_gradient": Variant({"gradient_correction": False},
+                                  "eq. (5) without the kernel-gradient correction of eqs. (77)-(79)"),
+        "former_h": Variant({"alpha": 2.0, "gradient_correction": False},
+                            "h = 1.128 dx (alpha 2), the former default: a square lattice that is "
+                            "unstable under pressure (eq. (57)), no correction"),
+    }
 
     def observe(self, sim):
         s = sim.snapshot()
@@ -202,6 +241,14 @@ class DamBreak(Case):
     not_errors = ("residual_height",)
     reference = "Martin & Moyce (1952), Koshizuka & Oka (1996)"
     x_label, y_label = "T = t sqrt(2 g / a)", "Z = x_front / a"
+    headline = ("front_mm", "front_mm_shifted", "front_ko")
+    variants = {
+        "stable_h": Variant({"alpha": 2.1535314288502, "cell_masses": True},
+                            "h = 1.215 dx, the stable square lattice of eq. (57), with the cell "
+                            "masses of eq. (58)"),
+        "strong_viscosity": Variant({"av_alpha": 0.2}, "Monaghan's alpha_Pi 0.2 instead of 0.1 "
+                                    "(eq. (27)): more dissipation at the tip, vanishing with h"),
+    }
 
     def observe(self, sim):
         s = sim.snapshot()
@@ -393,6 +440,11 @@ class TaylorGreen(Case):
     not_errors = ("ke_ratio",)
     reference = "Taylor & Green (1937) exact solution"
     x_label, y_label = "t", "max |v| / U0"
+    headline = ("u_l2", "decay_rate_err")
+    variants = {
+        "no_shifting": Variant({"shifting": 0.0},
+                               "no particle shifting (eqs. (36), (37)): the plain scheme"),
+    }
 
     def observe(self, sim):
         s = sim.snapshot()
@@ -515,6 +567,15 @@ class Sod(Case):
                "energy_drift": "|E(t) - E(0)| / E(0), E = sum m (e + v^2/2)"}
     reference = "exact Riemann solution (Toro 2009, ch. 4)"
     x_label, y_label = "x", "rho"
+    headline = ("rho_l1", "u_l1", "p_l1", "energy_drift")
+    variants = {
+        "signal_viscosity": Variant({"av_form": "signal"},
+                                    "the signal-velocity viscosity of eq. (63)"),
+        "conduction": Variant({"conduction": 0.1}, "Price (2008) artificial conductivity, "
+                              "eq. (64), alpha_u 0.1"),
+        "harmonic_h": Variant({"h_pairing": "harmonic"},
+                              "the harmonic mean of h_i, h_j for the pair (eq. (59))"),
+    }
 
     def observe(self, sim):
         s = sim.snapshot()
@@ -602,6 +663,12 @@ class EllipticalDrop(Case):
                "area_err": "|a b / (a0 b0) - 1|"}
     reference = "Monaghan (1994) elliptical-drop ODE"
     x_label, y_label = "t [s]", "semi-axes"
+    headline = ("a_err", "b_err", "area_err")
+    variants = {
+        "narrow_kernel": Variant({"alpha": 2.0}, "h = 1.128 dx, the former default: M far from I "
+                                 "on the stretched lattice (eq. (65))"),
+        "inviscid": Variant({"av_alpha": 0.0}, "no artificial viscosity, delta-SPH alone"),
+    }
 
     def observe(self, sim):
         s = sim.snapshot()
@@ -667,6 +734,16 @@ class MixedRadiusRest(Case):
                "drift_p95_dx": "95th percentile of the displacement, in the fine dx"}
     reference = "rest: v = 0, rho = rho(0)"
     x_label, y_label = "x", "|v| / c0"
+    headline = ("drift_p95_dx", "drift_dx", "v_max")
+    variants = {
+        "sharp": Variant({"grade": 0.0, "kernel_sum_correction": 0},
+                         "a sharp radius jump, no correction (eq. (5) with the mean h_ij of eq. (1))"),
+        "graded": Variant({"kernel_sum_correction": 0},
+                          "radii graded over 3 coarse spacings, without eq. (81)"),
+        "kernel_average": Variant({"grade": 0.0, "kernel_sum_correction": 0,
+                                   "h_pairing": "kernel_average"},
+                                  "a sharp jump with the averaged kernels of eq. (61)"),
+    }
 
     def observe(self, sim):
         return {"t": sim.t, "snap": sim.snapshot()}
@@ -695,6 +772,10 @@ class MixedRadiusRest4(MixedRadiusRest):
     name = "mixed_radius_rest_4"
     resolutions = {"coarse": 0.03125, "medium": 0.015625, "fine": 0.0078125}
     overrides = {"ratio": 4}
+    variants = {  # the sharp jump's fine run alone takes ~15 min: coarse and medium
+        "sharp": Variant({"grade": 0.0, "kernel_sum_correction": 0},
+                         "a sharp radius jump, no correction", ("coarse", "medium")),
+    }
 
 
 CASES = {c.name: c for c in (HydrostaticTank(), DamBreak(), DamBreakPressure(), TaylorGreen(), Poiseuille(), Sod(),
@@ -707,3 +788,20 @@ def get_case(name: str) -> Case:
     if name not in CASES:
         raise bad("case", name, f"one of {', '.join(CASES)}")
     return CASES[name]
+
+
+def select(names=None, variants: bool = False) -> list[tuple[str, str]]:
+    """The (case, variant) pairs a sweep runs: ``names`` are cases (their default scheme, and
+    with ``variants`` every variant of theirs too) or ``CASE:VARIANT`` (that one); none: every
+    case. Unknown names raise a TaisphError listing what is allowed."""
+    picked: list[tuple[str, str]] = []
+    for text in (list(names) if names else list(CASES)):
+        name, sep, var = str(text).partition(":")
+        case = get_case(name)
+        if sep:
+            case.variant(var)  # checks the name
+            wanted = [var]
+        else:
+            wanted = [DEFAULT] + (list(case.variants) if variants else [])
+        picked += [(name, v) for v in wanted if (name, v) not in picked]
+    return picked

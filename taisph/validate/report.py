@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .cases import CASES
+from .cases import CASES, DEFAULT
 from .metrics import pareto_front
-from .runner import write_csv
+from .runner import run_label, write_csv
 
 
 def _plt():
@@ -42,9 +42,16 @@ def plot_speed_vs_error(rows: list[dict], path) -> None:
         rs = [r for r in ok if r["case"] == name]
         cost = np.array([r["wall_seconds"] for r in rs])
         err = np.array([max(r["primary_error"], 1e-16) for r in rs])
+        variants = list(dict.fromkeys(r.get("variant", DEFAULT) for r in rs))
         for r, c, e in zip(rs, cost, err):
-            ax.loglog(c, e, markers.get(r["resolution"], "o"),
-                      color=colors.get((r["kernel"], r["precision"]), "C4"), ms=7, mfc="none")
+            color = (colors.get((r["kernel"], r["precision"]), "C4") if len(variants) == 1
+                     else f"C{5 + variants.index(r.get('variant', DEFAULT)) % 5}")
+            ax.loglog(c, e, markers.get(r["resolution"], "o"), color=color, ms=7, mfc="none")
+        if len(variants) > 1:  # each variant's resolutions joined, named in the panel
+            for k, v in enumerate(variants):
+                sel = [q for q, r in enumerate(rs) if r.get("variant", DEFAULT) == v]
+                ax.loglog(cost[sel], err[sel], "-", lw=0.8, color=f"C{5 + k % 5}", label=v)
+            ax.legend(fontsize=6, loc="best")
         front = pareto_front(cost, err)
         ax.loglog(cost[front], err[front], "k-", lw=1, alpha=0.7)
         ax.loglog(cost[front], err[front], "k*", ms=5)
@@ -95,6 +102,33 @@ def _cell(v) -> str:
     return str(v)
 
 
+def _variant_table(case, rs: list[dict]) -> list[str]:
+    """The case's variants beside its default: speed (particle-steps/s and wall time, each over
+    the default's at the same setting) and the headline errors with the primary's order."""
+    if not any(r.get("variant", DEFAULT) != DEFAULT for r in rs):
+        return []
+    base = {(r["resolution"], r["kernel"], r["precision"]): r for r in rs
+            if r.get("variant", DEFAULT) == DEFAULT}
+    shown = case.headline_metrics()
+    names = list(dict.fromkeys(r.get("variant", DEFAULT) for r in rs))
+    lines = ["", f"Variants (`taisph validate {case.name}:NAME`; speed and wall time over the "
+             "default's at the same resolution):", ""]
+    lines += [f"- `{v}`: {case.variant(v).about}" for v in names]
+    head = ["variant", "res", "n", "p-steps/s", "speed / default", "wall s", "wall / default"] + \
+        shown + [f"order {case.primary}"]
+    lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in sorted(rs, key=lambda r: (names.index(r.get("variant", DEFAULT)), -r["dx"])):
+        b = base.get((r["resolution"], r["kernel"], r["precision"]))
+        speed = r.get("particle_steps_per_second", float("nan"))
+        wall = r.get("wall_seconds", float("nan"))
+        cells = [r.get("variant", DEFAULT), r["resolution"], r.get("particles", ""), speed,
+                 speed / b["particle_steps_per_second"] if b else float("nan"), wall,
+                 wall / b["wall_seconds"] if b else float("nan")]
+        cells += [r.get(m, float("nan")) for m in shown] + [r.get(f"order_{case.primary}", float("nan"))]
+        lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+    return lines
+
+
 def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elapsed: float | None = None) -> dict:
     """Write every output file into ``out``; returns their paths."""
     out = Path(out)
@@ -104,7 +138,8 @@ def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elaps
     plot_speed_vs_error(rows, files["speed"])
     for name, runs in plots.items():
         p = out / f"{name}.png"
-        plot_case(name, runs, p)
+        own = [(label, d) for label, d in runs if ":" not in label]  # the variants: in the tables
+        plot_case(name, own or runs, p)
         files[name] = p
     lines = ["# taisph validation report", ""]
     if command:
@@ -121,25 +156,28 @@ def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elaps
         if r.get("status", "").startswith(("skipped", "refused")):
             continue
         pm = r.get("primary_metric", "")
-        cells = [r["case"], r["resolution"], r["dx"], r.get("particles", ""), r["kernel"],
+        cells = [run_label(r), r["resolution"], r["dx"], r.get("particles", ""), r["kernel"],
                  r["precision"], r.get("steps", ""), r.get("wall_seconds", float("nan")),
                  r.get("compile_seconds", float("nan")), r.get("particle_steps_per_second", float("nan")),
                  pm, r.get("primary_error", r.get("status", "")), r.get(f"order_{pm}", float("nan"))]
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     skipped = [r for r in rows if r.get("status", "").startswith(("skipped", "refused"))]
     if skipped:
-        lines += ["", "Not run:", ""] + [f"- {r['case']}: {r['status']}" for r in skipped]
+        lines += ["", "Not run:", ""] + [f"- {run_label(r)}: {r['status']}" for r in skipped]
     for name, case in CASES.items():
         rs = [r for r in rows if r["case"] == name and r.get("status") == "ok"]
         if not rs:
             continue
         lines += ["", f"## {name}", "", f"Reference: {case.reference}.", ""]
         lines += [f"- `{k}`: {v}" for k, v in case.metrics.items()]
+        own = [r for r in rs if r.get("variant", DEFAULT) == DEFAULT]
         mh = ["res", "kernel", "prec"] + list(case.metrics)
-        lines += ["", "| " + " | ".join(mh) + " |", "|" + "---|" * len(mh)]
-        for r in rs:
+        if own:
+            lines += ["", "| " + " | ".join(mh) + " |", "|" + "---|" * len(mh)]
+        for r in own:
             lines.append("| " + " | ".join(_cell(r.get(c, float("nan"))) for c in
                                            ["resolution", "kernel", "precision"] + list(case.metrics)) + " |")
+        lines += _variant_table(case, rs)
         if name in plots:
             lines += ["", f"![{name}]({name}.png)"]
     lines += ["", "All columns, with the observed orders of every metric, are in `results.csv`.", ""]
@@ -151,18 +189,18 @@ def print_table(rows: list[dict], stream=None) -> None:
     import sys
 
     stream = stream or sys.stdout
-    head = f"{'case':<18} {'res':<6} {'kernel':<8} {'prec':<4} {'n':>6} {'steps':>6} {'wall s':>7} " \
+    head = f"{'case':<24} {'res':<6} {'kernel':<8} {'prec':<4} {'n':>6} {'steps':>6} {'wall s':>7} " \
            f"{'p-steps/s':>9}  {'metric':<12} {'error':>9} {'order':>6}"
     print(head, file=stream)
     for r in rows:
         if r.get("status", "").startswith(("skipped", "refused")):
-            print(f"{r['case']:<18} {r['status'][:200]}", file=stream)
+            print(f"{run_label(r):<24} {r['status'][:200]}", file=stream)
             continue
         pm = r.get("primary_metric", "")
         err = r.get("primary_error", float("nan"))
         order = r.get(f"order_{pm}", float("nan"))
         extra = "" if r.get("status") == "ok" else "  " + r["status"][:80]
-        print(f"{r['case']:<18} {r['resolution']:<6} {r['kernel']:<8} {r['precision']:<4} "
+        print(f"{run_label(r):<24} {r['resolution']:<6} {r['kernel']:<8} {r['precision']:<4} "
               f"{r.get('particles', 0):>6} {r.get('steps', 0):>6} {r.get('wall_seconds', 0):>7.1f} "
               f"{r.get('particle_steps_per_second', float('nan')):>9.3g}  {pm:<12} {err:>9.3g} "
               f"{'' if not _finite(order) else f'{order:.2f}':>6}{extra}", file=stream)

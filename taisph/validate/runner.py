@@ -12,32 +12,34 @@ import time
 
 
 from ..errors import SimulationDiverged, TaisphError, bad
-from .cases import CASES, SceneMissing, get_case
+from .cases import CASES, DEFAULT, SceneMissing, select
 from .metrics import observed_order
 
 RESOLUTIONS = ("coarse", "medium", "fine")
 PRECISIONS = ("f32", "f64")
 KERNELS = ("cubic", "wendland")
 
-BASE_COLUMNS = ["case", "status", "dim", "resolution", "dx", "particles", "fluid_particles",
+BASE_COLUMNS = ["case", "variant", "status", "dim", "resolution", "dx", "particles", "fluid_particles",
                 "kernel", "precision", "t_end", "steps", "wall_seconds", "compile_seconds",
                 "particle_steps_per_second", "primary_metric", "primary_error"]
 
 
 def run_one(case, resolution: str, *, kernel: str | None = None, precision: str = "f64",
             quick: bool = False, arch: str = "cpu", scene_overrides: dict | None = None,
-            t_end: float | None = None):
+            t_end: float | None = None, variant: str = DEFAULT):
     """Run one case at one setting. ``kernel`` None keeps the scene's own kernel; ``t_end``
-    overrides the case's end time.
+    overrides the case's end time; ``variant`` names one of ``case.variants`` (its scene
+    keywords first, ``scene_overrides`` over them).
     Returns (row, plot data or None)."""
     from .. import Simulation
 
     if resolution not in case.resolutions:
         raise bad("resolution", resolution, f"one of {list(case.resolutions)}")
     dx = case.resolutions[resolution]
-    row = {"case": case.name, "dim": case.dim, "resolution": resolution, "dx": dx,
+    row = {"case": case.name, "variant": variant, "dim": case.dim, "resolution": resolution, "dx": dx,
            "kernel": kernel or "default", "precision": precision, "primary_metric": case.primary}
-    overrides = dict(scene_overrides or {})
+    overrides = dict(case.variant(variant).overrides)
+    overrides.update(scene_overrides or {})
     kernel = kernel if kernel is not None else overrides.get("kernel")
     overrides.pop("kernel", None)
     try:
@@ -83,7 +85,8 @@ def add_orders(rows: list[dict]) -> None:
     """order_<metric> between successive resolutions (coarse -> medium -> fine) of each group."""
     groups: dict = {}
     for r in rows:
-        groups.setdefault((r["case"], r["kernel"], r["precision"]), []).append(r)
+        groups.setdefault((r["case"], r.get("variant", DEFAULT), r["kernel"], r["precision"]),
+                          []).append(r)
     for members in groups.values():
         ok = sorted((r for r in members if r.get("status") == "ok"), key=lambda r: -r["dx"])
         case = CASES[ok[0]["case"]] if ok else None
@@ -138,41 +141,54 @@ def parse_list(flag: str, text: str | None, allowed, default) -> list[str]:
 
 def sweep(case_names=None, *, resolutions=RESOLUTIONS, precisions=("f64",), kernels=(None,),
           quick: bool = False, arch: str = "cpu", scene_overrides: dict | None = None,
-          log=print) -> tuple[list[dict], dict]:
-    """Run the sweep (kernel None: each scene's own). Returns (rows, plots) with
-    plots[case] = [(label, plot data), ...]."""
-    names = list(CASES) if not case_names else list(case_names)
-    for n in names:
-        get_case(n)
+          log=print, variants: bool = False) -> tuple[list[dict], dict]:
+    """Run the sweep (kernel None: each scene's own). ``case_names``: cases or ``CASE:VARIANT``
+    (see :func:`taisph.validate.cases.select`; ``variants`` adds every variant of the cases
+    named, or of all). A variant runs at the resolutions it names among the sweep's. Returns
+    (rows, plots) with plots[case] = [(label, plot data), ...]."""
+    picked = select(case_names, variants)
     if quick:
         resolutions = ("coarse",)
     rows, plots = [], {}
-    for name in names:
+    for name, variant in picked:
         case = CASES[name]
+        allowed = case.variant(variant).resolutions
+        res_here = [r for r in resolutions if allowed is None or r in allowed]
+        stop = False
         for precision in precisions:
             for kernel in kernels:
-                for res in resolutions:
+                for res in res_here:
                     row, plot = run_one(case, res, kernel=kernel, precision=precision, quick=quick,
-                                        arch=arch, scene_overrides=scene_overrides)
+                                        arch=arch, scene_overrides=scene_overrides, variant=variant)
                     rows.append(row)
                     if plot is not None:
-                        plots.setdefault(name, []).append((f"{res} {row['kernel']} {precision}", plot))
+                        label = f"{res} {row['kernel']} {precision}"
+                        if variant != DEFAULT:
+                            label = f"{variant}: {label}"
+                        plots.setdefault(name, []).append((label, plot))
                     if log:
                         log(summary_line(row))
                     if row["status"].startswith(("skipped", "refused")):
+                        stop = True
                         break
-                if rows[-1]["status"].startswith(("skipped", "refused")):
+                if stop:
                     break
-            if rows[-1]["status"].startswith(("skipped", "refused")):
+            if stop:
                 break
     add_orders(rows)
     return rows, plots
 
 
+def run_label(r: dict) -> str:
+    """``case``, or ``case:variant`` for a variant's row."""
+    v = r.get("variant", DEFAULT)
+    return r["case"] if v == DEFAULT else f"{r['case']}:{v}"
+
+
 def summary_line(r: dict) -> str:
     if r["status"].startswith(("skipped", "refused")):
-        return f"{r['case']:<18} {r['status']}"
+        return f"{run_label(r):<24} {r['status']}"
     err = r.get("primary_error", float("nan"))
-    return (f"{r['case']:<18} {r['resolution']:<6} {r['kernel']:<8} {r['precision']} "
+    return (f"{run_label(r):<24} {r['resolution']:<6} {r['kernel']:<8} {r['precision']} "
             f"n={r.get('particles', 0):>6} steps={r.get('steps', 0):>6} wall={r.get('wall_seconds', 0):7.1f}s "
             f"{r['primary_metric']}={err:.3g}  {'' if r['status'] == 'ok' else r['status']}")
