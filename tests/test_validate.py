@@ -72,6 +72,22 @@ def test_quick_case_meets_its_reference(name):
     assert row["steps"] > 0 and row["wall_seconds"] > row["compile_seconds"] >= 0
     assert row["particle_steps_per_second"] > 0
     assert plot  # something to draw against the reference
+    if name == "elliptical_drop":
+        assert_outline_fills_the_ellipse(plot, row["dx"])
+
+
+def assert_outline_fills_the_ellipse(plot, dx):
+    """The drop's particles at t_end against the ODE's ellipse (the outline plot's data, in units
+    of R0 = 1): in each of 36 sectors the outermost particle's elliptical radius
+    sqrt(x^2/a^2 + y^2/b^2) lies within 1.5 dx inside and 0.5 dx outside the ellipse. Measured
+    at the quick coarse setting: 0.961-0.993 (dx = 0.05); the former h = 1.128 dx left the outline
+    10 % too wide across (max|x| 0.569 against 0.514)."""
+    o, a, b = plot["outline"], plot["a_end"], plot["b_end"]
+    r = np.hypot(o[:, 0] / a, o[:, 1] / b)
+    th = np.arctan2(o[:, 1] / b, o[:, 0] / a)
+    edges = np.linspace(-np.pi, np.pi, 37)
+    outer = np.array([r[(th >= lo) & (th < hi)].max() for lo, hi in zip(edges[:-1], edges[1:])])
+    assert (outer > 1 - 1.5 * dx).all() and (outer < 1 + 0.5 * dx).all(), outer.round(3)
 
 
 @pytest.mark.parametrize("dx", [0.05, 0.025, 0.0125])
@@ -182,17 +198,22 @@ OLD_SCHEME_FAILS = {
     ("hydrostatic_tank", "plain_gradient"): ("p_l2", "p_l2_wc", "p_linf"),
     ("mixed_radius_rest", "sharp"): ("v_max", "drift_p95_dx", "drift_dx"),
     ("mixed_radius_rest_4", "sharp"): ("v_max", "drift_p95_dx", "drift_dx"),
+    ("elliptical_drop", "narrow_kernel"): ("a_err", "area_err", "axes_err"),
 }
 
 
 @pytest.mark.parametrize("name,variant", list(OLD_SCHEME_FAILS), ids=lambda v: str(v))
 def test_quick_bounds_fail_without_the_fix(name, variant):
     """The quick bounds discriminate: the variant that undoes a case's fix (the plain kernel
-    gradient; the sharp, uncorrected radius jump) runs and breaks the bounds the default meets."""
-    row, _ = run_one(CASES[name], "coarse", quick=True, precision="f64", variant=variant)
+    gradient; the sharp, uncorrected radius jump; the drop's former narrow kernel) runs and
+    breaks the bounds the default meets."""
+    row, plot = run_one(CASES[name], "coarse", quick=True, precision="f64", variant=variant)
     assert row["status"] == "ok" and row["variant"] == variant, row["status"]
     for metric in OLD_SCHEME_FAILS[(name, variant)]:
         assert row[metric] > QUICK_BOUNDS[name][metric], (metric, row[metric])
+    if name == "elliptical_drop":  # measured: 10 % too wide across (sector maxima up to 1.104)
+        with pytest.raises(AssertionError):
+            assert_outline_fills_the_ellipse(plot, row["dx"])
 
 
 def test_variants_are_selected_by_name_and_change_the_scene():

@@ -132,6 +132,11 @@ class Case:
         """Draw the solution of each run (a list of (label, plot data)) against the reference."""
         raise NotImplementedError
 
+    def extra_plots(self) -> dict:
+        """More pictures of the same runs: {suffix: (draw(ax, runs), x label, y label)}, each
+        written as ``<case>_<suffix>.png``."""
+        return {}
+
 
 def _fluid(snap):
     return snap["kind"] == FLUID
@@ -708,7 +713,14 @@ class EllipticalDrop(Case):
         m["axes_err"] = max(m["a_err"], m["b_err"])
         tt = np.linspace(0, t[-1], 100)
         ode_f = exact.elliptical_drop(tt, A0=A0)
-        return m, {"t": t, "a": a_n, "b": b_n, "tt": tt, "a_ode": ode_f["a"], "b_ode": ode_f["b"]}
+        # the outline at t_end: the particles about their centre of mass, over the radius R0 of
+        # the disc they tile (pi R0^2 = n dx^2), against the ODE's ellipse
+        s1 = sim.snapshot()
+        f1 = _fluid(s1)
+        x1 = s1["x"][f1] - np.average(s1["x"][f1], axis=0, weights=s1["m"][f1])
+        r0 = math.sqrt(f.sum() * spacing_of(s0, 2) ** 2 / math.pi)
+        return m, {"t": t, "a": a_n, "b": b_n, "tt": tt, "a_ode": ode_f["a"], "b_ode": ode_f["b"],
+                   "outline": x1 / r0, "a_end": float(ode["a"][-1]), "b_end": float(ode["b"][-1])}
 
     def plot(self, ax, runs):
         for i, (label, d) in enumerate(runs):
@@ -717,6 +729,21 @@ class EllipticalDrop(Case):
                 ax.plot(d["tt"], d["a_ode"], "k--", lw=2, label="ODE: a")
             ax.plot(d["t"], d["b"], "o", ms=3, label=f"{label} b")
             ax.plot(d["t"], d["a"], "x", ms=3, label=f"{label} a")
+
+    def extra_plots(self):
+        return {"outline": (self.plot_outline, "x / R0", "y / R0")}
+
+    def plot_outline(self, ax, runs):
+        """The particles at t_end against the ODE's ellipse x^2 / a^2 + y^2 / b^2 = 1 (eq. (53))."""
+        th = np.linspace(0.0, 2.0 * np.pi, 400)
+        for i, (label, d) in enumerate(runs):
+            ax.plot(d["outline"][:, 0], d["outline"][:, 1], ".", ms=1.5 if i else 2.5,
+                    alpha=0.6, label=f"{label}, t_end")
+        if runs:
+            d = runs[0][1]
+            ax.plot(d["a_end"] * np.cos(th), d["b_end"] * np.sin(th), "k-", lw=1.2,
+                    label="Monaghan 1994 ODE ellipse")
+        ax.set_aspect("equal")
 
 
 # ============================================================================ mixed radius at rest

@@ -75,13 +75,15 @@ def plot_speed_vs_error(rows: list[dict], path) -> None:
     plt.close(fig)
 
 
-def plot_case(name: str, runs: list, path) -> None:
+def plot_case(name: str, runs: list, path, draw=None, labels=None) -> None:
+    """The case's picture of its runs (``draw``, ``labels``: one of its extra pictures)."""
     plt = _plt()
     case = CASES[name]
     fig, ax = plt.subplots(figsize=(6.4, 4.6))
-    case.plot(ax, runs)
-    ax.set_xlabel(case.x_label)
-    ax.set_ylabel(case.y_label)
+    (draw or case.plot)(ax, runs)
+    x_label, y_label = labels or (case.x_label, case.y_label)
+    ax.set_xlabel(x_label)
+    ax.set_ylabel(y_label)
     ax.set_title(f"{name}: solution against {case.reference}", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="best")
@@ -141,6 +143,10 @@ def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elaps
         own = [(label, d) for label, d in runs if ":" not in label]  # the variants: in the tables
         plot_case(name, own or runs, p)
         files[name] = p
+        for suffix, (draw, xl, yl) in CASES[name].extra_plots().items():
+            q = out / f"{name}_{suffix}.png"
+            plot_case(name, own or runs, q, draw, (xl, yl))
+            files[f"{name}_{suffix}"] = q
     lines = ["# taisph validation report", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
@@ -180,6 +186,7 @@ def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elaps
         lines += _variant_table(case, rs)
         if name in plots:
             lines += ["", f"![{name}]({name}.png)"]
+            lines += [f"![{name} {suffix}]({name}_{suffix}.png)" for suffix in case.extra_plots()]
     lines += ["", "All columns, with the observed orders of every metric, are in `results.csv`.", ""]
     files["report"].write_text("\n".join(lines))
     return files
