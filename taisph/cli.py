@@ -346,6 +346,14 @@ def cmd_validate(args) -> int:
     return 1 if any(r["status"].startswith(("diverged", "refused")) for r in rows) else 0
 
 
+def _one_process_names() -> str:
+    """The scene options that keep a run in one process, for the --procs help."""
+    from .parallel.decomposition import ONE_PROCESS_OPTIONS
+
+    names = [o[0] for o in ONE_PROCESS_OPTIONS]
+    return ", ".join(names[:-1]) + " or " + names[-1] if len(names) > 1 else names[0]
+
+
 def _add_validate_parser(sub) -> None:
     v = sub.add_parser("validate", help="run the validation cases against their references, "
                                         "write results.csv, speed_vs_error.png, report.md")
@@ -388,8 +396,7 @@ def _add_resume_parser(sub) -> None:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_procs_argument(r, "as many ranks as the run that wrote the checkpoint, at most one a "
                            "core, where mpi4py is installed (not with --arch gpu, "
-                           "TAISPH_THREADS set or a scene with gradient_correction or "
-                           "kernel_sum_correction)")
+                           f"TAISPH_THREADS set or a scene with {_one_process_names()})")
 
 
 def cmd_resume(args) -> int:
@@ -479,8 +486,8 @@ def make_parser() -> argparse.ArgumentParser:
     _add_procs_argument(r, f"one rank a core where mpi4py is installed and the scene has "
                            f"{launch.AUTO_MIN_PARTICLES} particles or more (not with --render, "
                            "--live, --arch gpu, TAISPH_THREADS set or a scene with "
-                           "gradient_correction, the 2-D hydrostatic tank's default, or "
-                           "kernel_sum_correction, mixed_radius_rest's)")
+                           f"{_one_process_names()}: the 2-D hydrostatic tank's and "
+                           "mixed_radius_rest's defaults)")
     _add_output_args(r)
     _add_checkpoint_arguments(r)
     _add_resume_parser(sub)

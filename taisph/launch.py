@@ -74,13 +74,12 @@ def parse_procs(text) -> int | None:
 
 def _blockers(args, scene=None) -> list[str]:
     """What keeps this run in one process, whatever --procs says (each a short reason)."""
+    from .parallel.decomposition import one_process_options
+
     out = []
-    if scene is not None and getattr(scene, "gradient_correction", False):
-        out.append("gradient_correction=True runs in one process (a run: --set "
-                   "gradient_correction=false for MPI ranks; a checkpoint keeps its scene)")
-    if scene is not None and getattr(scene, "kernel_sum_correction", 0):
-        out.append("kernel_sum_correction > 0 runs in one process (a run: --set "
-                   "kernel_sum_correction=0 for MPI ranks; a checkpoint keeps its scene)")
+    for name, _, _, _, remedy in (one_process_options(scene) if scene is not None else []):
+        out.append(f"{name}={getattr(scene, name)!r} runs in one process (a run: {remedy} for "
+                   "MPI ranks; a checkpoint keeps its scene)")
     if getattr(args, "arch", "cpu") == "gpu":
         out.append("--arch gpu runs in one process")
     for flag, name in (("render", "--render"), ("live", "--live")):

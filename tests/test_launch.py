@@ -161,3 +161,31 @@ def test_rank_limit_of_a_scene():
     assert rank_limit(scenes.hydrostatic_tank(width=0.1, depth=0.1, dx=0.02)) == 1
     # the 2-D dam break of the benchmark: a tank 4 long, kernel support 2 h = 0.0226
     assert rank_limit(scenes.dam_break(dx=0.01)) > 16
+
+
+@pytest.mark.parametrize("option", [o[0] for o in __import__(
+    "taisph.parallel.decomposition", fromlist=["ONE_PROCESS_OPTIONS"]).ONE_PROCESS_OPTIONS])
+def test_each_one_process_option_is_refused_alike_everywhere(machine, option):
+    """One table (``ONE_PROCESS_OPTIONS``) gives the options the ranks refuse: with each of them
+    on, DistributedSimulation refuses the scene naming the option and its remedy, rank_limit is 1,
+    --procs auto stays in one process and --procs 2 is an error naming it, and the --procs help
+    lists it; off, none of that happens."""
+    from taisph.cli import make_parser
+    from taisph.parallel import DistributedSimulation
+    from taisph.parallel.decomposition import ONE_PROCESS_OPTIONS
+    from taisph.parallel.driver import rank_limit
+
+    name, off, _, _, remedy = next(o for o in ONE_PROCESS_OPTIONS if o[0] == option)
+    plain = scenes.dam_break(dx=0.1).replace(gradient_correction=False, kernel_sum_correction=0)
+    on = plain.replace(**{name: True if isinstance(off, bool) else 2})
+    with pytest.raises(TaisphError, match=rf"{name}=.*MPI ranks.*{remedy}"):
+        DistributedSimulation(on)
+    assert rank_limit(on) == 1 and rank_limit(plain) > 1
+    c = launch.choose(args(), BIG, lambda: 100, on)
+    assert c.processes == 1 and name in c.why and remedy in c.why
+    with pytest.raises(TaisphError, match=rf"--procs=2 is not allowed here: {name}"):
+        launch.choose(args(procs="2"), BIG, lambda: 100, on)
+    assert launch.choose(args(), BIG, lambda: 100, plain).processes == 4
+    helps = [a.help for sp in make_parser()._subparsers._group_actions[0].choices.values()
+             for a in sp._actions if "--procs" in a.option_strings]
+    assert len(helps) == 2 and all(name in " ".join(h.split()) for h in helps)

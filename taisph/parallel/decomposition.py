@@ -17,6 +17,25 @@ import numpy as np
 
 from ..errors import TaisphError
 
+
+# Scene options the MPI ranks refuse, in one place (DistributedSimulation's refusal,
+# rank_limit, taisph run's --procs choice and help): (field, the value ranks take, what it is,
+# why the ranks cannot, the command's remedy)
+ONE_PROCESS_OPTIONS = (
+    ("gradient_correction", False, "the kernel-gradient correction (eqs. (77)-(79))",
+     "the ghosts would need their owners' L_j, which no exchange forwards",
+     "--set gradient_correction=false"),
+    ("kernel_sum_correction", 0, "the zeroth-order correction (eq. (81))",
+     "each sweep would need the ghosts' psi_j of the sweep before",
+     "--set kernel_sum_correction=0"),
+)
+
+
+def one_process_options(scene) -> list[tuple]:
+    """The entries of :data:`ONE_PROCESS_OPTIONS` that ``scene`` turns on (an empty list: it may
+    run on MPI ranks). Reads the fields with getattr: any object with them will do."""
+    return [o for o in ONE_PROCESS_OPTIONS if getattr(scene, o[0], None)]
+
 N_BINS = 4096  # resolution of the balancing histogram along the axis
 
 

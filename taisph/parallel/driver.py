@@ -72,7 +72,7 @@ from ..stepper import StepSchedule, build_parts
 from ..watchdog import StepTimes, Watchdog
 from ..state import VOID, Layout
 from . import layouts as L
-from .decomposition import Slabs, check_ranks, choose_axis, most_ranks
+from .decomposition import Slabs, check_ranks, choose_axis, most_ranks, one_process_options
 
 VOID_ID = 2**31 - 1
 # the balance's cost of a particle besides its list entries (predict, EOS, corrector, statistics,
@@ -198,7 +198,7 @@ def rank_limit(scene: Scene, skin: float = 0.3) -> int:
     ``kernel_sum_correction``, which the ranks refuse), found without MPI or Taichi: what
     ``taisph run --procs auto`` may start."""
     arrays = scene.validate()
-    if scene.gradient_correction or scene.kernel_sum_correction:  # refused on ranks
+    if one_process_options(scene):  # refused on ranks
         return 1
     kind = arrays["kind"]
     prm = SolverParams.from_scene(scene, bool((kind != FLUID).any()))
@@ -252,20 +252,11 @@ class DistributedSimulation(StepSchedule):
         if not (skin > 0 and math.isfinite(skin)):
             raise bad("skin", skin, "a positive fraction of the kernel support (0.3 is usual)")
         arrays = scene.validate()
-        if scene.gradient_correction:
-            # the ghosts would need their owners' L_j (eq. (79)), which no exchange forwards
-            raise bad("gradient_correction", scene.gradient_correction,
-                      "False on MPI ranks (DistributedSimulation, taisph run under mpiexec or "
-                      "with --procs N): the kernel-gradient correction runs in one process "
-                      "only (taisph run: --set gradient_correction=false; a checkpoint written "
-                      "with it resumes in one process, --procs 1)")
-        if scene.kernel_sum_correction:
-            # each sweep would need the ghosts' psi_j of the sweep before (eq. (81))
-            raise bad("kernel_sum_correction", scene.kernel_sum_correction,
-                      "0 on MPI ranks (DistributedSimulation, taisph run under mpiexec or with "
-                      "--procs N): the zeroth-order correction runs in one process only (taisph "
-                      "run: --set kernel_sum_correction=0; a checkpoint written with it resumes "
-                      "in one process, --procs 1)")
+        for name, off, what, why, remedy in one_process_options(scene):
+            raise bad(name, getattr(scene, name),
+                      f"{off!r} on MPI ranks (DistributedSimulation, taisph run under mpiexec or "
+                      f"with --procs N): {what} runs in one process only, as {why} (taisph run: "
+                      f"{remedy}; a checkpoint written with it resumes in one process, --procs 1)")
         self.terms = pair_terms.user_terms(terms)
         if _restart is not None:
             pair_terms.check_recorded(_restart["meta"].get("terms", []), self.terms,
