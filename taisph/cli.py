@@ -315,12 +315,14 @@ def cmd_validate(args) -> int:
     from .validate.runner import KERNELS, PRECISIONS, RESOLUTIONS, parse_list, sweep
 
     picked = vcases.select(args.cases, args.variants)  # unknown names: an error naming them
-    if args.list:
-        for name, case in vcases.CASES.items():
+    if args.list:  # the cases named (all without), each with its variants and their keywords
+        for name in dict.fromkeys(n for n, _ in vcases.select(args.cases)):
+            case = vcases.CASES[name]
             print(f"{name}: {case.reference}; primary {case.primary}")
             for v, var in case.variants.items():
-                at = "" if var.resolutions is None else f" ({', '.join(var.resolutions)} only)"
-                print(f"  {name}:{v}  {var.about}{at}")
+                at = "" if var.resolutions is None else f"; {', '.join(var.resolutions)} only"
+                keys = " ".join(f"{k}={val}" for k, val in var.overrides.items())
+                print(f"  {name}:{v}  {var.about} [{keys}{at}]")
         return 0
     if args.out is None:
         raise TaisphError("--out is required to run the sweep: give a directory for results.csv, "
@@ -362,9 +364,11 @@ def _add_validate_parser(sub) -> None:
                         "alternative schemes (listed with --list)")
     v.add_argument("--variants", action="store_true",
                    help="also run every variant of the cases given (of all without CASE), "
-                        "reported beside each case's default")
+                        "reported beside each case's default (--set applies to variants too, "
+                        "over their own keywords)")
     v.add_argument("--list", action="store_true",
-                   help="list the cases and their variants, and run nothing")
+                   help="list the cases given (all without CASE), their variants and the scene "
+                        "keywords each sets, and run nothing")
     v.add_argument("--resolutions", default=None, help="comma list of coarse,medium,fine")
     v.add_argument("--precision", default=None, help="comma list of f32,f64 (default f64)")
     v.add_argument("--kernel", default=None,

@@ -184,6 +184,7 @@ def test_validate_command_writes_table_and_files(tmp_path, capsys):
     (["validate", "no_such_case"], "case='no_such_case'"),
     (["validate", "sod:no_such_variant"], "variant='sod:no_such_variant'"),
     (["validate", "no_such_case:default"], "case='no_such_case'"),
+    (["validate", ":conduction"], "case=':conduction'"),
 ])
 def test_validate_bad_arguments(tmp_path, capsys, argv, needle):
     rc = main(argv + ["--out", str(tmp_path / "x"), "--quiet"])
@@ -236,14 +237,14 @@ def test_variants_are_selected_by_name_and_change_the_scene():
             assert var.about and set(var.resolutions or case.resolutions) <= set(case.resolutions)
             scene = case.build(dx, **var.overrides)
             arrays = scene.validate()
-            changed = any(getattr(scene, k, None) != getattr(case.build(dx), k, None)
-                          for k in var.overrides if hasattr(scene, k))
-            changed = changed or any(not np.array_equal(arrays[k], base[k]) for k in base
-                                     if isinstance(base[k], np.ndarray) and k in arrays
-                                     and arrays[k].shape == base[k].shape) \
-                or any(arrays[k].shape != base[k].shape for k in base if k in arrays
-                       and isinstance(base[k], np.ndarray))
-            assert changed, f"{name}:{v} builds the default scene"
+            default = case.build(dx)
+            fields = [k for k in var.overrides if hasattr(scene, k)]
+            for k in fields:  # each Scene field a variant sets takes effect
+                assert getattr(scene, k) != getattr(default, k), f"{name}:{v}: {k}"
+            if not fields:  # scene keywords only: the particles differ
+                assert any(arrays[k].shape != base[k].shape or not np.array_equal(arrays[k], base[k])
+                           for k in base if isinstance(base[k], np.ndarray) and k in arrays), \
+                    f"{name}:{v} builds the default scene"
 
 
 def test_variant_rows_keep_their_own_orders_and_table(tmp_path):
@@ -252,20 +253,40 @@ def test_variant_rows_keep_their_own_orders_and_table(tmp_path):
     from taisph.validate.report import write_report
     from taisph.validate.runner import add_orders
 
-    def row(variant, res, dx, err, speed):
-        return {"case": "sod", "variant": variant, "status": "ok", "resolution": res, "dx": dx,
+    def row(variant, res, dx, err, speed, wall=2.0, status="ok"):
+        return {"case": "sod", "variant": variant, "status": status, "resolution": res, "dx": dx,
                 "kernel": "cubic", "precision": "f64", "primary_metric": "rho_l1",
                 "primary_error": err, "rho_l1": err, "particles": int(1 / dx), "steps": 10,
-                "wall_seconds": 2.0, "compile_seconds": 1.0, "particle_steps_per_second": speed}
+                "wall_seconds": wall, "compile_seconds": 1.0, "particle_steps_per_second": speed}
 
-    rows = [row("default", "coarse", 0.01, 0.008, 1e5), row("default", "medium", 0.005, 0.004, 1e5),
-            row("conduction", "coarse", 0.01, 0.004, 5e4), row("conduction", "medium", 0.005, 0.001, 5e4)]
+    rows = [row("conduction", "coarse", 0.01, 0.004, 5e4, 3.0),
+            row("conduction", "medium", 0.005, 0.001, 5e4, 8.0),
+            row("default", "coarse", 0.01, 0.008, 1e5), row("default", "medium", 0.005, 0.004, 1e5),
+            row("harmonic_h", "coarse", 0.01, float("nan"), 0.0, status="diverged: at t = 0.1")]
     add_orders(rows)
-    assert rows[1]["order_rho_l1"] == pytest.approx(1.0) and rows[3]["order_rho_l1"] == pytest.approx(2.0)
-    assert "order_rho_l1" not in rows[2]
+    assert rows[3]["order_rho_l1"] == pytest.approx(1.0) and rows[1]["order_rho_l1"] == pytest.approx(2.0)
+    assert "order_rho_l1" not in rows[0] and "order_rho_l1" not in rows[2]
     write_report(rows, {}, tmp_path)
     report = (tmp_path / "report.md").read_text()
     assert "`taisph validate sod:NAME`" in report and "artificial conductivity" in report
-    line = next(ln for ln in report.splitlines() if ln.startswith("| conduction | medium"))
-    assert "| 0.5 |" in line and "| 0.001 |" in line, line
-    assert list(csv.DictReader(open(tmp_path / "results.csv")))[2]["variant"] == "conduction"
+    table = [ln for ln in report.splitlines() if ln.startswith(("| default |", "| conduction |",
+                                                                "| harmonic_h |"))]
+    assert table[0].startswith("| default | coarse") and len(table) == 5  # the default first
+    line = next(ln for ln in table if ln.startswith("| conduction | medium"))
+    # speed 5e4 / 1e5, wall 8 / 2, rho_l1 0.001, order 2
+    assert "| 0.5 | 8 | 4 | 0.001 |" in line and line.endswith("| 2 |"), line
+    assert "| harmonic_h | coarse |" in table[-1] and "diverged" in table[-1], table[-1]
+    assert list(csv.DictReader(open(tmp_path / "results.csv")))[0]["variant"] == "conduction"
+
+
+def test_validate_list_and_a_variant_outside_the_sweeps_resolutions(tmp_path, capsys):
+    """``--list CASE`` prints that case's variants with the keywords each sets, runs nothing and
+    needs no --out; a variant limited to resolutions the sweep does not ask for is said to be
+    skipped (a row under "Not run"), not silently dropped."""
+    assert main(["validate", "--list", "sod"]) == 0
+    out = capsys.readouterr().out
+    assert "sod:conduction" in out and "[conduction=0.1]" in out and "mixed_radius" not in out
+    assert main(["validate", "mixed_radius_rest_4:sharp", "--resolutions", "fine", "--out",
+                 str(tmp_path), "--quiet"]) == 0
+    assert "runs at coarse, medium only (asked: fine)" in (tmp_path / "report.md").read_text()
+    assert main(["validate", "sod"]) == 2 and "--out is required" in capsys.readouterr().err

@@ -171,8 +171,8 @@ class HydrostaticTank(Case):
         "plain_gradient": Variant({"gradient_correction": False},
                                   "eq. (5) without the kernel-gradient correction of eqs. (77)-(79)"),
         "former_h": Variant({"alpha": 2.0, "gradient_correction": False},
-                            "h = 1.128 dx (alpha 2), the former default: a square lattice that is "
-                            "unstable under pressure (eq. (57)), no correction"),
+                            "h = 1.128 dx (alpha 2, the former h: a square lattice unstable under "
+                            "pressure, eq. (57)), no correction; the cell masses kept"),
     }
 
     def observe(self, sim):
@@ -824,6 +824,10 @@ def select(names=None, variants: bool = False) -> list[tuple[str, str]]:
     picked: list[tuple[str, str]] = []
     for text in (list(names) if names else list(CASES)):
         name, sep, var = str(text).partition(":")
+        if not name:
+            from ..errors import bad
+
+            raise bad("case", str(text), f"CASE or CASE:VARIANT, CASE one of {', '.join(CASES)}")
         case = get_case(name)
         if sep:
             case.variant(var)  # checks the name

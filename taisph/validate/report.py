@@ -10,7 +10,7 @@ import numpy as np
 
 from .cases import CASES, DEFAULT
 from .metrics import pareto_front
-from .runner import run_label, write_csv
+from .runner import LABEL_WIDTH, run_label, write_csv
 
 
 def _plt():
@@ -42,16 +42,20 @@ def plot_speed_vs_error(rows: list[dict], path) -> None:
         rs = [r for r in ok if r["case"] == name]
         cost = np.array([r["wall_seconds"] for r in rs])
         err = np.array([max(r["primary_error"], 1e-16) for r in rs])
-        variants = list(dict.fromkeys(r.get("variant", DEFAULT) for r in rs))
+        variants = _variant_order(rs)
         for r, c, e in zip(rs, cost, err):
             color = (colors.get((r["kernel"], r["precision"]), "C4") if len(variants) == 1
-                     else f"C{5 + variants.index(r.get('variant', DEFAULT)) % 5}")
+                     else _variant_color(variants.index(r.get("variant", DEFAULT))))
             ax.loglog(c, e, markers.get(r["resolution"], "o"), color=color, ms=7, mfc="none")
-        if len(variants) > 1:  # each variant's resolutions joined, named in the panel
+        if len(variants) > 1:  # colours name the variants here: each setting's resolutions joined
             for k, v in enumerate(variants):
-                sel = [q for q, r in enumerate(rs) if r.get("variant", DEFAULT) == v]
-                ax.loglog(cost[sel], err[sel], "-", lw=0.8, color=f"C{5 + k % 5}", label=v)
-            ax.legend(fontsize=6, loc="best")
+                for kern, prec in dict.fromkeys((r["kernel"], r["precision"]) for r in rs):
+                    sel = sorted((q for q, r in enumerate(rs) if r.get("variant", DEFAULT) == v
+                                  and (r["kernel"], r["precision"]) == (kern, prec)),
+                                 key=lambda q: -rs[q]["dx"])
+                    ax.loglog(cost[sel], err[sel], "-", lw=0.8, color=_variant_color(k),
+                              label=v if sel else None)
+            ax.legend(fontsize=6, loc="best", title="variant", title_fontsize=6)
         front = pareto_front(cost, err)
         ax.loglog(cost[front], err[front], "k-", lw=1, alpha=0.7)
         ax.loglog(cost[front], err[front], "k*", ms=5)
@@ -69,7 +73,8 @@ def plot_speed_vs_error(rows: list[dict], path) -> None:
     handles += [Line2D([], [], marker="o", ls="", color=c, label=f"{k} {p}") for (k, p), c in colors.items()]
     handles += [Line2D([], [], marker="*", ls="-", color="k", label="Pareto front")]
     fig.legend(handles=handles, loc="lower center", ncol=min(8, len(handles)), fontsize=8, frameon=False)
-    fig.suptitle("taisph: error against wall time (each point one run)", fontsize=11)
+    fig.suptitle("taisph: error against wall time (each point one run; in a panel with variants "
+                 "the colours name them)", fontsize=11)
     fig.tight_layout(rect=(0, 0.06, 1, 0.96))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -104,29 +109,54 @@ def _cell(v) -> str:
     return str(v)
 
 
+def _variant_order(rs: list[dict]) -> list[str]:
+    """The variants of these rows, the default first, then in the order they ran."""
+    names = list(dict.fromkeys(r.get("variant", DEFAULT) for r in rs))
+    return sorted(names, key=lambda v: v != DEFAULT)
+
+
+def _variant_color(k: int) -> str:
+    return "C0" if k == 0 else f"C{4 + k % 6}"
+
+
+def _ratio(a, b) -> float:
+    return a / b if _finite(a) and _finite(b) and b > 0 else float("nan")
+
+
 def _variant_table(case, rs: list[dict]) -> list[str]:
     """The case's variants beside its default: speed (particle-steps/s and wall time, each over
-    the default's at the same setting) and the headline errors with the primary's order."""
+    the default's at the same setting) and the headline errors with the primary's order; a run
+    that did not finish shows its status instead of errors."""
+    rs = [r for r in rs if r.get("status") == "ok" or r.get("status", "").startswith("diverged")]
     if not any(r.get("variant", DEFAULT) != DEFAULT for r in rs):
         return []
     base = {(r["resolution"], r["kernel"], r["precision"]): r for r in rs
-            if r.get("variant", DEFAULT) == DEFAULT}
+            if r.get("variant", DEFAULT) == DEFAULT and r.get("status") == "ok"}
     shown = case.headline_metrics()
-    names = list(dict.fromkeys(r.get("variant", DEFAULT) for r in rs))
+    names = _variant_order(rs)
+    settings = len({(r["kernel"], r["precision"]) for r in rs}) > 1
     lines = ["", f"Variants (`taisph validate {case.name}:NAME`; speed and wall time over the "
              "default's at the same resolution):", ""]
     lines += [f"- `{v}`: {case.variant(v).about}" for v in names]
-    head = ["variant", "res", "n", "p-steps/s", "speed / default", "wall s", "wall / default"] + \
-        shown + [f"order {case.primary}"]
+    head = (["variant", "res"] + (["kernel", "prec"] if settings else []) +
+            ["n", "p-steps/s", "speed / default", "wall s", "wall / default"] + shown +
+            [f"order {case.primary}"])
     lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in sorted(rs, key=lambda r: (names.index(r.get("variant", DEFAULT)), -r["dx"])):
+    for r in sorted(rs, key=lambda r: (names.index(r.get("variant", DEFAULT)), r["kernel"],
+                                       r["precision"], -r["dx"])):
         b = base.get((r["resolution"], r["kernel"], r["precision"]))
         speed = r.get("particle_steps_per_second", float("nan"))
         wall = r.get("wall_seconds", float("nan"))
-        cells = [r.get("variant", DEFAULT), r["resolution"], r.get("particles", ""), speed,
-                 speed / b["particle_steps_per_second"] if b else float("nan"), wall,
-                 wall / b["wall_seconds"] if b else float("nan")]
-        cells += [r.get(m, float("nan")) for m in shown] + [r.get(f"order_{case.primary}", float("nan"))]
+        cells = ([r.get("variant", DEFAULT), r["resolution"]] +
+                 ([r["kernel"], r["precision"]] if settings else []) +
+                 [r.get("particles", ""), speed,
+                  _ratio(speed, b["particle_steps_per_second"]) if b else float("nan"), wall,
+                  _ratio(wall, b["wall_seconds"]) if b else float("nan")])
+        if r.get("status") == "ok":
+            cells += [r.get(m, float("nan")) for m in shown]
+            cells += [r.get(f"order_{case.primary}", float("nan"))]
+        else:
+            cells += [r["status"].split(":")[0]] + [""] * len(shown)
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return lines
 
@@ -171,7 +201,8 @@ def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elaps
     if skipped:
         lines += ["", "Not run:", ""] + [f"- {run_label(r)}: {r['status']}" for r in skipped]
     for name, case in CASES.items():
-        rs = [r for r in rows if r["case"] == name and r.get("status") == "ok"]
+        every = [r for r in rows if r["case"] == name]
+        rs = [r for r in every if r.get("status") == "ok"]
         if not rs:
             continue
         lines += ["", f"## {name}", "", f"Reference: {case.reference}.", ""]
@@ -183,7 +214,7 @@ def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elaps
         for r in own:
             lines.append("| " + " | ".join(_cell(r.get(c, float("nan"))) for c in
                                            ["resolution", "kernel", "precision"] + list(case.metrics)) + " |")
-        lines += _variant_table(case, rs)
+        lines += _variant_table(case, every)
         if name in plots:
             lines += ["", f"![{name}]({name}.png)"]
             lines += [f"![{name} {suffix}]({name}_{suffix}.png)" for suffix in case.extra_plots()]
@@ -196,18 +227,18 @@ def print_table(rows: list[dict], stream=None) -> None:
     import sys
 
     stream = stream or sys.stdout
-    head = f"{'case':<24} {'res':<6} {'kernel':<8} {'prec':<4} {'n':>6} {'steps':>6} {'wall s':>7} " \
+    head = f"{'case':<{LABEL_WIDTH}} {'res':<6} {'kernel':<8} {'prec':<4} {'n':>6} {'steps':>6} {'wall s':>7} " \
            f"{'p-steps/s':>9}  {'metric':<12} {'error':>9} {'order':>6}"
     print(head, file=stream)
     for r in rows:
         if r.get("status", "").startswith(("skipped", "refused")):
-            print(f"{run_label(r):<24} {r['status'][:200]}", file=stream)
+            print(f"{run_label(r):<{LABEL_WIDTH}} {r['status'][:200]}", file=stream)
             continue
         pm = r.get("primary_metric", "")
         err = r.get("primary_error", float("nan"))
         order = r.get(f"order_{pm}", float("nan"))
         extra = "" if r.get("status") == "ok" else "  " + r["status"][:80]
-        print(f"{run_label(r):<24} {r['resolution']:<6} {r['kernel']:<8} {r['precision']:<4} "
+        print(f"{run_label(r):<{LABEL_WIDTH}} {r['resolution']:<6} {r['kernel']:<8} {r['precision']:<4} "
               f"{r.get('particles', 0):>6} {r.get('steps', 0):>6} {r.get('wall_seconds', 0):>7.1f} "
               f"{r.get('particle_steps_per_second', float('nan')):>9.3g}  {pm:<12} {err:>9.3g} "
               f"{'' if not _finite(order) else f'{order:.2f}':>6}{extra}", file=stream)

@@ -85,7 +85,7 @@ def add_orders(rows: list[dict]) -> None:
     """order_<metric> between successive resolutions (coarse -> medium -> fine) of each group."""
     groups: dict = {}
     for r in rows:
-        groups.setdefault((r["case"], r.get("variant", DEFAULT), r["kernel"], r["precision"]),
+        groups.setdefault((r["case"], r.get("variant", DEFAULT), r.get("kernel"), r.get("precision")),
                           []).append(r)
     for members in groups.values():
         ok = sorted((r for r in members if r.get("status") == "ok"), key=lambda r: -r["dx"])
@@ -154,6 +154,13 @@ def sweep(case_names=None, *, resolutions=RESOLUTIONS, precisions=("f64",), kern
         case = CASES[name]
         allowed = case.variant(variant).resolutions
         res_here = [r for r in resolutions if allowed is None or r in allowed]
+        if not res_here:  # said, not silently dropped
+            rows.append({"case": name, "variant": variant, "dim": case.dim,
+                         "status": f"skipped: {name}:{variant} runs at {', '.join(allowed)} only "
+                                   f"(asked: {', '.join(resolutions)})"})
+            if log:
+                log(summary_line(rows[-1]))
+            continue
         stop = False
         for precision in precisions:
             for kernel in kernels:
@@ -185,10 +192,13 @@ def run_label(r: dict) -> str:
     return r["case"] if v == DEFAULT else f"{r['case']}:{v}"
 
 
+LABEL_WIDTH = max(len(f"{n}:{v}") for n, c in CASES.items() for v in [DEFAULT, *c.variants])
+
+
 def summary_line(r: dict) -> str:
     if r["status"].startswith(("skipped", "refused")):
-        return f"{run_label(r):<24} {r['status']}"
+        return f"{run_label(r):<{LABEL_WIDTH}} {r['status']}"
     err = r.get("primary_error", float("nan"))
-    return (f"{run_label(r):<24} {r['resolution']:<6} {r['kernel']:<8} {r['precision']} "
+    return (f"{run_label(r):<{LABEL_WIDTH}} {r['resolution']:<6} {r['kernel']:<8} {r['precision']} "
             f"n={r.get('particles', 0):>6} steps={r.get('steps', 0):>6} wall={r.get('wall_seconds', 0):7.1f}s "
             f"{r['primary_metric']}={err:.3g}  {'' if r['status'] == 'ok' else r['status']}")
