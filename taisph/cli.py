@@ -314,6 +314,13 @@ def cmd_validate(args) -> int:
     from .validate.report import print_table, write_report
     from .validate.runner import KERNELS, PRECISIONS, RESOLUTIONS, parse_list, sweep
 
+    if args.report is not None:  # redraw a sweep's report from its results.csv, run nothing
+        from .validate.report import redraw_report
+
+        files = redraw_report(args.report)
+        print(f"wrote {files['report']} and {files['speed']} again from "
+              f"{Path(args.report) / 'results.csv'}")
+        return 0
     picked = vcases.select(args.cases, args.variants)  # unknown names: an error naming them
     if args.list:  # the cases named (all without), each with its variants and their keywords
         for name in dict.fromkeys(n for n, _ in vcases.select(args.cases)):
@@ -366,6 +373,9 @@ def _add_validate_parser(sub) -> None:
                    help="also run every variant of the cases given (of all without CASE), "
                         "reported beside each case's default (--set applies to variants too, "
                         "over their own keywords)")
+    v.add_argument("--report", default=None, metavar="DIR",
+                   help="write DIR/report.md and DIR/speed_vs_error.png again from "
+                        "DIR/results.csv (after editing a case's texts), and run nothing")
     v.add_argument("--list", action="store_true",
                    help="list the cases given (all without CASE), their variants and the scene "
                         "keywords each sets, and run nothing")

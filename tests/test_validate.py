@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from taisph.cli import main
+from taisph.errors import TaisphError
 from taisph.validate import CASES, run_one
 
 # the dam break's front against Martin & Moyce with the gate delay T + 0.175 (Lethe): measured
@@ -277,6 +278,15 @@ def test_variant_rows_keep_their_own_orders_and_table(tmp_path):
     assert "| 0.5 | 8 | 4 | 0.001 |" in line and line.endswith("| 2 |"), line
     assert "| harmonic_h | coarse |" in table[-1] and "diverged" in table[-1], table[-1]
     assert list(csv.DictReader(open(tmp_path / "results.csv")))[0]["variant"] == "conduction"
+    # taisph validate --report DIR draws the same report again from results.csv
+    from taisph.validate.report import redraw_report
+
+    (tmp_path / "speed_vs_error.png").unlink()
+    assert main(["validate", "--report", str(tmp_path)]) == 0
+    assert (tmp_path / "report.md").read_text() == report
+    assert (tmp_path / "speed_vs_error.png").is_file()
+    with pytest.raises(TaisphError, match="--report"):
+        redraw_report(tmp_path / "nothing_here")
 
 
 def test_validate_list_and_a_variant_outside_the_sweeps_resolutions(tmp_path, capsys):

@@ -1,6 +1,7 @@
 """Write a sweep's results: results.csv, speed_vs_error.png, one plot per case, report.md."""
 from __future__ import annotations
 
+import csv
 import math
 import os
 import platform
@@ -161,14 +162,20 @@ def _variant_table(case, rs: list[dict]) -> list[str]:
     return lines
 
 
-def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elapsed: float | None = None) -> dict:
-    """Write every output file into ``out``; returns their paths."""
+def write_report(rows: list[dict], plots: dict | None, out, *, command: str = "",
+                 elapsed: float | None = None, machine: str | None = None) -> dict:
+    """Write every output file into ``out``; returns their paths. ``plots`` None: the case
+    pictures already in ``out`` are kept and shown (:func:`redraw_report`)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = {"csv": out / "results.csv", "speed": out / "speed_vs_error.png", "report": out / "report.md"}
     write_csv(rows, files["csv"])
     plot_speed_vs_error(rows, files["speed"])
+    if plots is None:
+        plots = {n: None for n in CASES if (out / f"{n}.png").is_file()}
     for name, runs in plots.items():
+        if runs is None:
+            continue
         p = out / f"{name}.png"
         own = [(label, d) for label, d in runs if ":" not in label]  # the variants: in the tables
         plot_case(name, own or runs, p)
@@ -180,7 +187,8 @@ def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elaps
     lines = ["# taisph validation report", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
-    lines += [f"Machine: {platform.platform()}, {os.cpu_count()} CPUs"
+    machine = machine or f"{platform.platform()}, {os.cpu_count()} CPUs"
+    lines += [f"Machine: {machine}"
               + (f"; the sweep took {elapsed:.0f} s of wall time." if elapsed is not None else "."), ""]
     lines += ["Wall time includes building the scene's fields and compiling the kernels "
               "(`compile_seconds` is the part before the first steady step).", ""]
@@ -195,7 +203,7 @@ def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elaps
         cells = [run_label(r), r["resolution"], r["dx"], r.get("particles", ""), r["kernel"],
                  r["precision"], r.get("steps", ""), r.get("wall_seconds", float("nan")),
                  r.get("compile_seconds", float("nan")), r.get("particle_steps_per_second", float("nan")),
-                 pm, r.get("primary_error", r.get("status", "")), r.get(f"order_{pm}", float("nan"))]
+                 pm, r.get("primary_error", float("nan")) if r.get("status") == "ok" else r.get("status", ""), r.get(f"order_{pm}", float("nan"))]
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     skipped = [r for r in rows if r.get("status", "").startswith(("skipped", "refused"))]
     if skipped:
@@ -217,10 +225,61 @@ def write_report(rows: list[dict], plots: dict, out, *, command: str = "", elaps
         lines += _variant_table(case, every)
         if name in plots:
             lines += ["", f"![{name}]({name}.png)"]
-            lines += [f"![{name} {suffix}]({name}_{suffix}.png)" for suffix in case.extra_plots()]
+            lines += [f"![{name} {suffix}]({name}_{suffix}.png)" for suffix in case.extra_plots()
+                      if (out / f"{name}_{suffix}.png").is_file()]
     lines += ["", "All columns, with the observed orders of every metric, are in `results.csv`.", ""]
     files["report"].write_text("\n".join(lines))
     return files
+
+
+_TEXT_COLUMNS = {"case", "variant", "status", "resolution", "kernel", "precision", "primary_metric"}
+
+
+def read_csv(path) -> list[dict]:
+    """The rows of a sweep's ``results.csv`` (numbers as numbers; empty cells left out)."""
+    rows = []
+    with open(path, newline="") as fh:
+        for rec in csv.DictReader(fh):
+            row = {}
+            for k, v in rec.items():
+                if v in ("", None):
+                    continue
+                if k in _TEXT_COLUMNS:
+                    row[k] = v
+                    continue
+                try:
+                    row[k] = int(v) if k in ("dim", "particles", "fluid_particles", "steps") else float(v)
+                except ValueError:
+                    row[k] = v
+            row.setdefault("variant", DEFAULT)  # (a sweep from before the variants)
+            rows.append(row)
+    return rows
+
+
+def redraw_report(out) -> dict:
+    """Write ``report.md`` and ``speed_vs_error.png`` again from ``out/results.csv``, keeping the
+    case pictures and the first report's command, machine and time: after an edit of a case's
+    descriptions or of this module, without running the sweep again (``taisph validate
+    --report DIR``)."""
+    from ..errors import bad
+
+    out = Path(out)
+    if not (out / "results.csv").is_file():
+        raise bad("--report", str(out), "a directory holding a sweep's results.csv")
+    command, machine, elapsed = "", None, None
+    old = out / "report.md"
+    if old.is_file():
+        for line in old.read_text().splitlines():
+            if line.startswith("Command: `"):
+                command = line[len("Command: `"):].rstrip("`")
+            elif line.startswith("Machine: "):
+                text = line[len("Machine: "):]
+                machine, _, rest = text.partition("; the sweep took ")
+                machine = machine.rstrip(".")
+                if rest:
+                    elapsed = float(rest.split(" s")[0])
+    return write_report(read_csv(out / "results.csv"), None, out, command=command,
+                        elapsed=elapsed, machine=machine)
 
 
 def print_table(rows: list[dict], stream=None) -> None:
