@@ -163,9 +163,11 @@ def _variant_table(case, rs: list[dict]) -> list[str]:
 
 
 def write_report(rows: list[dict], plots: dict | None, out, *, command: str = "",
-                 elapsed: float | None = None, machine: str | None = None) -> dict:
+                 elapsed: float | None = None, machine: str | None = None,
+                 command_line: str | None = None) -> dict:
     """Write every output file into ``out``; returns their paths. ``plots`` None: the case
-    pictures already in ``out`` are kept and shown (:func:`redraw_report`)."""
+    pictures already in ``out`` are kept and shown (:func:`redraw_report`); ``command_line``:
+    the report's "Command:" line as it stands (instead of ``command``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = {"csv": out / "results.csv", "speed": out / "speed_vs_error.png", "report": out / "report.md"}
@@ -185,7 +187,9 @@ def write_report(rows: list[dict], plots: dict | None, out, *, command: str = ""
             plot_case(name, own or runs, q, draw, (xl, yl))
             files[f"{name}_{suffix}"] = q
     lines = ["# taisph validation report", ""]
-    if command:
+    if command_line:
+        lines += [command_line, ""]
+    elif command:
         lines += [f"Command: `{command}`", ""]
     machine = machine or f"{platform.platform()}, {os.cpu_count()} CPUs"
     lines += [f"Machine: {machine}"
@@ -266,19 +270,19 @@ def redraw_report(out) -> dict:
     out = Path(out)
     if not (out / "results.csv").is_file():
         raise bad("--report", str(out), "a directory holding a sweep's results.csv")
-    command, machine, elapsed = "", None, None
+    command_line, machine, elapsed = None, None, None
     old = out / "report.md"
     if old.is_file():
         for line in old.read_text().splitlines():
-            if line.startswith("Command: `"):
-                command = line[len("Command: `"):].rstrip("`")
+            if line.startswith("Command: "):
+                command_line = line
             elif line.startswith("Machine: "):
                 text = line[len("Machine: "):]
                 machine, _, rest = text.partition("; the sweep took ")
                 machine = machine.rstrip(".")
                 if rest:
                     elapsed = float(rest.split(" s")[0])
-    return write_report(read_csv(out / "results.csv"), None, out, command=command,
+    return write_report(read_csv(out / "results.csv"), None, out, command_line=command_line,
                         elapsed=elapsed, machine=machine)
 
 
