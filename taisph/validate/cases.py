@@ -718,7 +718,7 @@ class EllipticalDrop(Case):
         s1 = sim.snapshot()
         f1 = _fluid(s1)
         x1 = s1["x"][f1] - np.average(s1["x"][f1], axis=0, weights=s1["m"][f1])
-        r0 = math.sqrt(f.sum() * spacing_of(s0, 2) ** 2 / math.pi)
+        r0 = math.sqrt(f.sum() * spacing_of(s0, sim.scene.dim) ** 2 / math.pi)
         return m, {"t": t, "a": a_n, "b": b_n, "tt": tt, "a_ode": ode_f["a"], "b_ode": ode_f["b"],
                    "outline": x1 / r0, "a_end": float(ode["a"][-1]), "b_end": float(ode["b"][-1])}
 
