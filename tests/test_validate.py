@@ -282,8 +282,11 @@ def test_variant_rows_keep_their_own_orders_and_table(tmp_path):
     from taisph.validate.report import redraw_report
 
     (tmp_path / "speed_vs_error.png").unlink()
+    results = tmp_path / "results.csv"
+    before = (results.read_bytes(), results.stat().st_mtime_ns)
     assert main(["validate", "--report", str(tmp_path)]) == 0
     assert (tmp_path / "report.md").read_text() == report
+    assert (results.read_bytes(), results.stat().st_mtime_ns) == before  # read, not written
     assert (tmp_path / "speed_vs_error.png").is_file()
     with pytest.raises(TaisphError, match="--report"):
         redraw_report(tmp_path / "nothing_here")

@@ -165,16 +165,18 @@ def _variant_table(case, rs: list[dict]) -> list[str]:
 def write_report(rows: list[dict], plots: dict | None, out, *, command: str = "",
                  elapsed: float | None = None, machine: str | None = None,
                  command_line: str | None = None) -> dict:
-    """Write every output file into ``out``; returns their paths. ``plots`` None: the case
-    pictures already in ``out`` are kept and shown (:func:`redraw_report`); ``command_line``:
-    the report's "Command:" line as it stands (instead of ``command``)."""
+    """Write every output file into ``out``; returns their paths. ``plots`` None: the rows came
+    from ``out/results.csv`` (:func:`redraw_report`), which stays as it is, and the case
+    pictures already in ``out`` are kept and shown; ``command_line``: the report's "Command:"
+    line as it stands (instead of ``command``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = {"csv": out / "results.csv", "speed": out / "speed_vs_error.png", "report": out / "report.md"}
-    write_csv(rows, files["csv"])
-    plot_speed_vs_error(rows, files["speed"])
     if plots is None:
         plots = {n: None for n in CASES if (out / f"{n}.png").is_file()}
+    else:
+        write_csv(rows, files["csv"])
+    plot_speed_vs_error(rows, files["speed"])
     for name, runs in plots.items():
         if runs is None:
             continue
