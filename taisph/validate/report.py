@@ -50,12 +50,15 @@ def plot_speed_vs_error(rows: list[dict], path) -> None:
             ax.loglog(c, e, markers.get(r["resolution"], "o"), color=color, ms=7, mfc="none")
         if len(variants) > 1:  # colours name the variants here: each setting's resolutions joined
             for k, v in enumerate(variants):
+                named = False  # one legend entry a variant, however many settings it ran
                 for kern, prec in dict.fromkeys((r["kernel"], r["precision"]) for r in rs):
                     sel = sorted((q for q, r in enumerate(rs) if r.get("variant", DEFAULT) == v
                                   and (r["kernel"], r["precision"]) == (kern, prec)),
                                  key=lambda q: -rs[q]["dx"])
-                    ax.loglog(cost[sel], err[sel], "-", lw=0.8, color=_variant_color(k),
-                              label=v if sel else None)
+                    if sel:
+                        ax.loglog(cost[sel], err[sel], "-", lw=0.8, color=_variant_color(k),
+                                  label=None if named else v)
+                        named = True
             ax.legend(fontsize=6, loc="best", title="variant", title_fontsize=6)
         front = pareto_front(cost, err)
         ax.loglog(cost[front], err[front], "k-", lw=1, alpha=0.7)
