@@ -28,6 +28,12 @@ that gives it 99,905 fluid particles (157,751 with its boundary and obstacle). E
 the same number of steps (``--max-steps`` for PySPH, whose example steps adaptively), not the
 same simulated time. SPH_Taichi, named by the issue, is not on PyPI and cannot be fetched here;
 the table says so instead of carrying a row for it.
+
+The 3-D set also runs SPlisHSPlasH's WCSPH (``pip install pysplishsplash`` into the peers'
+environment; issue 19) on 1 and ``--ranks`` OpenMP threads, on taisph's fluid lattice, with its
+Tait stiffness matched to taisph's c0 and its dt fixed at taisph's (``splash_scene``): its own
+defaults (stiffness 50 Pa, a CFL step) compress this water by most of its volume. Its walls are
+a volume map, so the table's "fluid Mps/s" column counts fluid particle-steps for every row.
 """
 from __future__ import annotations
 
@@ -70,9 +76,15 @@ NOTES_3D = {
              "EPEC integrator (2 force evaluations per step, plus 1 before the first step inside "
              "its loop time), adaptive dt damped over the first 50 steps; particles = fluid + "
              "boundary + obstacle, all of which it evaluates",
+    "splishsplash": "pysplishsplash 2.19 (pip), its WCSPH (Becker & Teschner 2007: Tait with "
+                    "the stiffness set to taisph's rho0 c0^2 / 7, pressure clamped at 0), taisph's "
+                    "fixed dt (no CFL), cubic spline of support 2 dx (its fixed 4 radii; taisph's "
+                    "2.48 dx), standard viscosity 0.01, walls as a volume map (Bender 2019) 2 dx "
+                    "from the fluid, no wall particles; same 101,306-particle fluid lattice, y up; "
+                    "OpenMP threads",
     "SPH_Taichi": "not run: it is not on PyPI (nor Debian), and GitHub cannot be reached from "
                   "this machine; the issue's quiet-machine figure for it is 0.78 M particle-"
-                  "steps/s in 3-D (SPlisHSPlasH WCSPH: 1.1 M), not measured here",
+                  "steps/s in 3-D, not measured here",
 }
 DEFAULT_DX = {2: 0.01, 3: 1.0 / 37}  # taisph.bench.CASES
 DEFAULT_STEPS = {2: 1000, 3: 40}
@@ -81,13 +93,23 @@ DEFAULT_PYSPH_NNPS = {2: "sfc", 3: "ll"}
 
 
 # ----------------------------------------------------------------------------- environment
-def ensure_env(skip_install: bool) -> None:
+def ensure_env(skip_install: bool, splash: bool = False) -> None:
     py = VENV / "bin" / "python"
     if not py.exists():
         if skip_install:
             sys.exit(f"run_peers: {VENV} is missing; run without --skip-install once")
         subprocess.check_call([sys.executable, "-m", "venv", str(VENV)])
         subprocess.check_call([str(py), "-m", "pip", "install", "-q", "lammps", "pysph"])
+    if splash and not (VENV / "bin" / "splash").exists():
+        if skip_install:
+            sys.exit(f"run_peers: pysplishsplash is missing from {VENV}; run without --skip-install")
+        subprocess.check_call([str(py), "-m", "pip", "install", "-q", "pysplishsplash"])
+    if splash and not sorted(Path("/usr/lib").glob("**/libGLdispatch.so.0")):
+        if os.geteuid() == 0 and not skip_install:
+            subprocess.check_call(["apt-get", "install", "-y", "-q", "libglvnd0"],
+                                  stdout=subprocess.DEVNULL)
+        else:
+            sys.exit("run_peers: libGLdispatch.so.0 is missing: apt-get install libglvnd0")
     if shutil.which("mpirun") is None or not Path("/usr/lib/x86_64-linux-gnu/libmpich.so.12").exists():
         if os.geteuid() == 0 and not skip_install:
             subprocess.check_call(["apt-get", "install", "-y", "-q", "mpich"],
@@ -290,9 +312,13 @@ def run_lammps(dx, steps, dt, ranks, dim=2):
     if not m:
         raise RuntimeError("LAMMPS printed no loop time:\n" + out[-2000:])
     loop, procs, nsteps, atoms = float(m[1]), int(m[2]), int(m[3]), int(m[4])
-    return dict(code=f"LAMMPS {procs} rank{'s' if procs > 1 else ''}", particles=atoms, steps=nsteps,
-                loop_seconds=loop, total_seconds=wall, rate=atoms * nsteps / loop,
-                rate_total=atoms * nsteps / wall, peak_rss_mib=rss, dt=dt)
+    row = dict(code=f"LAMMPS {procs} rank{'s' if procs > 1 else ''}", particles=atoms, steps=nsteps,
+               loop_seconds=loop, total_seconds=wall, rate=atoms * nsteps / loop,
+               rate_total=atoms * nsteps / wall, peak_rss_mib=rss, dt=dt)
+    water = re.search(r"Created (\d+) atoms", out)  # the first create_atoms is the water
+    if dim == 3 and water:
+        row["fluid"] = int(water[1])
+    return row
 
 
 # ----------------------------------------------------------------------------- PySPH
@@ -335,6 +361,111 @@ def run_pysph(dx, steps, openmp, dim=2, nnps=None):
     return row
 
 
+# ----------------------------------------------------------------------------- SPlisHSPlasH
+SPLASH_SCRIPT = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import pysplishsplash as sph
+scene, steps, outdir = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+base = sph.Exec.SimulatorBase()
+base.init(sceneFile=scene, useGui=False, outputDir=outdir, initialPause=False, useCache=False)
+marks, count = {}, [0]
+def after_step():  # the loop time runs from the end of step 1 to the end of step `steps`
+    count[0] += 1
+    if count[0] == 1:
+        marks["t1"] = time.perf_counter()
+    if count[0] == steps:
+        marks["t2"] = time.perf_counter()
+        base.setValueFloat(base.STOP_AT, 1.0e-30)  # the next call returns without a step
+base.setTimeStepCB(after_step)
+base.initSimulation()
+base.runSimulation()
+fm = sph.Simulation.getCurrent().getFluidModel(0)
+n, rho0 = fm.numActiveParticles(), fm.getDensity0()
+rho = [fm.getDensity(i) / rho0 for i in range(n)]
+print("RESULT " + json.dumps(dict(fluid=n, steps=count[0], loop=marks["t2"] - marks["t1"],
+      startup=marks["t1"] - t0, dt=sph.TimeManager.getCurrent().getTimeStepSize(),
+      rho_mean=sum(rho) / n, rho_max=max(rho))), flush=True)
+base.cleanup()
+"""
+SPLASH_GAP = 2.0  # wall to the nearest fluid particle's centre, in dx (volume maps need 1.5-2)
+
+
+def splash_scene(dx: float, dt: float, c0: float, rho0: float, gamma: float) -> dict:
+    """SPlisHSPlasH's WCSPH (Becker & Teschner 2007) on taisph's 3-D dam-break lattice: the same
+    101,306 fluid particles (a column 1 x 1 x 2 of spacing dx, y up), its Tait stiffness set to
+    taisph's B = rho0 c0^2 / gamma, a fixed dt (no CFL), the tank 4 x 1 as a volume map (Bender
+    2019) SPLASH_GAP dx from the fluid, its standard viscosity 0.01, cubic spline of support 2 dx
+    (its fixed 4 particle radii)."""
+    L, W, H, top = 4.0, 1.0, 2.0, 3.0
+    off = (SPLASH_GAP - 0.5) * dx  # taisph's walls sit 0.5 dx from the first particle
+    lo, hi = [-off, -off, -off], [L + off, top, W + off]
+    size = [b - a for a, b in zip(lo, hi)]
+    n = [round(1.0 / dx), round(H / dx), round(W / dx)]
+    return {
+        "Configuration": {
+            "particleRadius": dx / 2, "simulationMethod": 0, "gravitation": [0, -9.81, 0],
+            "timeStepSize": dt, "cflMethod": 0, "boundaryHandlingMethod": 2, "stopAt": 1.0e9,
+            "WCSPH": {"stiffness": rho0 * c0 ** 2 / gamma, "exponent": gamma},
+        },
+        "Materials": [{"id": "Fluid", "density0": rho0, "viscosityMethod": 1,
+                       "Standard viscosity": {"viscosity": 0.01}}],
+        "RigidBodies": [{
+            "geometryFile": str(splash_data() / "models" / "UnitBox.obj"),
+            "translation": [(a + b) / 2 for a, b in zip(lo, hi)], "scale": size,
+            "isDynamic": False, "isWall": True, "mapInvert": True, "mapThickness": 0.0,
+            "mapResolution": [int(10 * s) + 1 for s in size]}],
+        # mode 0 puts particles from start + dx to end - dx: k particles need k + 1 spacings
+        "FluidBlocks": [{"denseMode": 0, "start": [-0.5 * dx] * 3,
+                         "end": [(k + 0.5) * dx for k in n]}],
+    }
+
+
+def splash_data() -> Path:
+    return VENV / "bin" / "data"
+
+
+def gl_dispatch() -> str:
+    """pysplishsplash links libGLdispatch.so.0 (its GUI) even headless; it must be preloaded."""
+    found = sorted(Path("/usr/lib").glob("**/libGLdispatch.so.0"))
+    if not found:
+        raise RuntimeError("libGLdispatch.so.0 not found (apt-get install libglvnd0)")
+    return str(found[0])
+
+
+def taisph_time_step(dx: float) -> dict:
+    """taisph's own dt and EOS constants for its 3-D dam break (host-side, no compile)."""
+    sys.path.insert(0, str(ROOT))
+    import taisph
+    from taisph.preflight import time_step_limits
+
+    scene = taisph.scenes.dam_break(dim=3, dx=dx)
+    return dict(dt=min(time_step_limits(scene).values()), c0=scene.c0, rho0=scene.rho0,
+                gamma=scene.gamma)
+
+
+def run_splash(dx, steps, threads):
+    """SPlisHSPlasH's WCSPH on ``threads`` OpenMP threads for exactly ``steps`` steps at taisph's
+    dt. Its rate counts fluid particle-steps: it has no wall particles."""
+    c = taisph_time_step(dx)
+    with tempfile.TemporaryDirectory() as d:
+        scene = Path(d) / "dam_break_3d.json"
+        scene.write_text(json.dumps(splash_scene(dx, **c)))
+        env = dict(peer_env(), OMP_NUM_THREADS=str(threads), LD_PRELOAD=gl_dispatch())
+        out, wall, rss = run_timed([str(VENV / "bin" / "python"), "-c", SPLASH_SCRIPT, str(scene),
+                                    str(steps), str(Path(d) / "out")], env=env, cwd=d)
+    if "RESULT " not in out:
+        raise RuntimeError("SPlisHSPlasH printed no result:\n" + out[-2000:])
+    res = json.loads(out.split("RESULT ", 1)[1].splitlines()[0])
+    if res["rho_max"] > 1.05:  # taisph's c0 keeps the water within about 1 %
+        raise RuntimeError(f"SPlisHSPlasH compressed the water: max rho / rho0 {res['rho_max']:.3f}")
+    n, done = res["fluid"], res["steps"]
+    return dict(code=f"SPlisHSPlasH {threads} thread" + ("s" if threads > 1 else ""), particles=n,
+                fluid=n, steps=done, loop_seconds=res["loop"] * done / (done - 1),
+                total_seconds=wall, rate=n * (done - 1) / res["loop"],
+                rate_total=n * done / wall, peak_rss_mib=rss, dt=res["dt"])
+
+
 # ----------------------------------------------------------------------------- driver
 def median_row(rows):
     keys = ["loop_seconds", "total_seconds", "rate", "rate_total", "peak_rss_mib"]
@@ -360,7 +491,9 @@ def main(argv=None):
     ap.add_argument("--pysph-steps", type=int, default=None,
                     help="PySPH's steps: default 90 in 2-D (its sfc NNPS died with SIGSEGV "
                          "before 500 steps at dx 0.01 here), --steps in 3-D; rates are per step")
-    ap.add_argument("--only", nargs="+", default=["taisph", "lammps", "pysph"])
+    ap.add_argument("--only", nargs="+", default=["taisph", "lammps", "pysph", "splishsplash"],
+                    choices=["taisph", "lammps", "pysph", "splishsplash"],
+                    help="which codes (splishsplash: 3-D only)")
     ap.add_argument("--skip-install", action="store_true")
     ap.add_argument("--peers-venv", default=None,
                     help=f"the peers' virtual environment (default {VENV}; e.g. a git worktree "
@@ -378,8 +511,8 @@ def main(argv=None):
     if args.peers_venv:
         VENV = Path(args.peers_venv).resolve()
         SHIM = VENV / "mpishim"
-    if {"lammps", "pysph"} & set(args.only):
-        ensure_env(args.skip_install)
+    if {"lammps", "pysph", "splishsplash"} & set(args.only):
+        ensure_env(args.skip_install, splash=dim == 3 and "splishsplash" in args.only)
     jobs = []
     if "taisph" in args.only:
         jobs += [("taisph f32", lambda: run_taisph(args.dx, args.steps, "f32", dim)),
@@ -411,6 +544,11 @@ def main(argv=None):
         psteps = args.pysph_steps or (min(args.steps, 90) if dim == 2 else args.steps)
         jobs += [("PySPH serial", lambda: run_pysph(pdx, psteps, False, dim, nnps)),
                  ("PySPH OpenMP", lambda: run_pysph(pdx, psteps, True, dim, nnps))]
+    if "splishsplash" in args.only and dim == 3:
+        jobs += [("SPlisHSPlasH 1", lambda: run_splash(args.dx, args.steps, 1))]
+        if args.ranks > 1:
+            jobs += [(f"SPlisHSPlasH {args.ranks}",
+                      lambda: run_splash(args.dx, args.steps, args.ranks))]
     results = {name: [] for name, _ in jobs}
     failed = {}
     # interleave the repeats so a burst of load on the shared machine hits every code alike
@@ -430,8 +568,12 @@ def main(argv=None):
     for r in rows:
         r["ratio_to_taisph_f32"] = r["rate"] / base["rate"]
         r["ratio_total_to_taisph_f32"] = r["rate_total"] / base["rate_total"]
+        if "fluid" in r:  # fluid particle-steps/s: SPlisHSPlasH has no wall particles
+            r["fluid_rate"] = r["rate"] * r["fluid"] / r["particles"]
     cols = ["code", "particles", "steps", "loop_seconds", "total_seconds", "rate", "rate_total",
             "peak_rss_mib", "ratio_to_taisph_f32", "ratio_total_to_taisph_f32"]
+    if dim == 3:
+        cols += ["fluid", "fluid_rate"]
     if dim == 2:
         print(f"\n2-D dam break, dx={args.dx}, {args.steps} steps, median of {args.repeat}, "
               f"{os.cpu_count()} cores, {time.strftime('%Y-%m-%d')}")
@@ -441,18 +583,23 @@ def main(argv=None):
               f"load average {load0[0]:.2f} at the start, {os.getloadavg()[0]:.2f} at the end, "
               f"{time.strftime('%Y-%m-%d %H:%M')}")
     print(f"{'code':<20}{'particles':>10}{'steps':>7}{'loop s':>9}{'total s':>9}"
-          f"{'Mps/s':>8}{'Mps/s*':>8}{'RSS MiB':>9}{'ratio':>7}{'ratio*':>8}")
+          f"{'Mps/s':>8}{'Mps/s*':>8}{'RSS MiB':>9}{'ratio':>7}{'ratio*':>8}"
+          + (f"{'fluid Mps/s':>12}" if dim == 3 else ""))
     for r in rows:
+        fluid = ""
+        if dim == 3:
+            fluid = f"{r['fluid_rate'] / 1e6:>12.2f}" if "fluid_rate" in r else f"{'':>12}"
         print(f"{r['code']:<20}{r['particles']:>10}{r['steps']:>7}{r['loop_seconds']:>9.2f}"
               f"{r['total_seconds']:>9.2f}{r['rate'] / 1e6:>8.2f}{r['rate_total'] / 1e6:>8.2f}"
               f"{r['peak_rss_mib']:>9.0f}{r['ratio_to_taisph_f32']:>7.2f}"
-              f"{r['ratio_total_to_taisph_f32']:>8.2f}")
+              f"{r['ratio_total_to_taisph_f32']:>8.2f}" + fluid)
     print("(Mps/s: million particle-steps per second of the stepping loop; *: start-up and "
           "compilation included)")
     if dim == 3:
         fl = [f"{r['code']} {r['fluid']:,} of {r['particles']:,}" for r in rows if "fluid" in r]
-        print("Particles are all particles, walls included, for every code; the fluid share: "
-              + "; ".join(fl) + " (LAMMPS: the same atoms as taisph)")
+        print("Particles are all particles, walls included (SPlisHSPlasH: fluid only, its walls "
+              "are a volume map); the fluid share: " + "; ".join(fl)
+              + "; fluid Mps/s counts fluid particle-steps only")
     for k, v in (NOTES if dim == 2 else NOTES_3D).items():
         print(f"  {k}: {v}")
     for name, why in failed.items():
