@@ -208,20 +208,27 @@ def make_fused_step(solver, integ, real, predict=True, prologue=None):
         for g in ti.static(range(len(groups))):
             if ti.static(runtime.serial_loops()):
                 ti.loop_config(serialize=True)
+            # each body reads the runtime constants once (not once a pair: physics/constants.py)
             if ti.static(kinds[g] == "slots"):
                 for blk in range(solver.lane_blocks()):
+                    solver.load_constants()
                     groups[g][0].body(blk, _Env(dt, ns, cutoff, None))
+                    solver.forget_constants()
             elif ti.static(kinds[g] == "chunks"):
                 for c in range(solver.n_chunks):
+                    solver.load_constants()
                     acc = solver.chunk_start()
                     for i in range(c * solver.chunk, ti.min((c + 1) * solver.chunk, n)):
                         for st in ti.static(groups[g]):
                             st.body(i, _Env(dt, ns, cutoff, acc))
                     solver.chunk_store(c, acc)
+                    solver.forget_constants()
             else:
                 for i in range(n):
+                    solver.load_constants()
                     for st in ti.static(groups[g]):
                         st.body(i, _Env(dt, ns, cutoff, None))
+                    solver.forget_constants()
         solver.write_stats(out, solver.chunk_reduce())
 
     if prologue is None:

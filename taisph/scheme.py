@@ -510,7 +510,9 @@ class WCSPH(rt_constants.RuntimeConstants):
             if ti.static(runtime.serial_loops()):
                 ti.loop_config(serialize=True)
             for i in range(self.n):
+                self.load_constants()  # once a particle, not once a pair (physics/constants.py)
                 self.wall_one(i, ns, cutoff)
+                self.forget_constants()
 
     @ti.func
     def wall_normal(self, x):
@@ -577,7 +579,9 @@ class WCSPH(rt_constants.RuntimeConstants):
         if ti.static(runtime.serial_loops()):
             ti.loop_config(serialize=True)
         for i in range(self.n):
+            self.load_constants()
             self.eos_one(i)
+            self.forget_constants()
         self.walls_body(ns, cutoff)
 
     # ------------------------------------------------------------------ gradient correction, eqs. (77)-(79)
@@ -922,7 +926,9 @@ class WCSPH(rt_constants.RuntimeConstants):
             if ti.static(runtime.serial_loops()):
                 ti.loop_config(serialize=True)
             for blk in range(self.lane_blocks()):
+                self.load_constants()
                 self._store_lanes(blk, cutoff)
+                self.forget_constants()
 
     @ti.func
     def _force_task(self, i, j, x_ij, r, acc: ti.template()):
@@ -956,7 +962,9 @@ class WCSPH(rt_constants.RuntimeConstants):
                 if ti.static(runtime.serial_loops()):
                     ti.loop_config(serialize=True)
                 for i in range(self.n):
+                    self.load_constants()
                     self.store_one(i, cutoff)
+                    self.forget_constants()
 
     @ti.func
     def store_one(self, i, cutoff):
@@ -1006,7 +1014,9 @@ class WCSPH(rt_constants.RuntimeConstants):
         if ti.static(runtime.serial_loops()):
             ti.loop_config(serialize=True)
         for i in range(self.n):
+            self.load_constants()
             self.force_one(i, ns, cutoff)
+            self.forget_constants()
 
     # ------------------------------------------------------------------ time-step rule
     @ti.func

@@ -142,3 +142,43 @@ def test_close_returns_the_memory_of_simulations():
     # after every close, 0.0 MB per Simulation (before the pool: 9-14 MB each, issue 16)
     grow = (rss[-1] - rss[1]) / (len(rss) - 2)
     assert grow < 0.5, f"RSS grows {grow:.2f} MB per Simulation: {rss}"
+
+
+def test_constants_are_read_once_a_row_from_the_field_and_forgotten_after():
+    """physics/constants.py: between load_constants and forget_constants ``const`` returns the
+    values read at load (one read a particle, not one a pair), after it the field again; every
+    loop of a step forgets what it loaded."""
+    import taichi as ti
+
+    from taisph import runtime
+    from taisph.physics import constants
+
+    sim = taisph.Simulation(taisph.scenes.dam_break(dx=0.1), precision="f64", preflight=False)
+    sim.run(steps=4)  # a separate step (lists built) and fused ones
+    assert constants._LOADED == {}
+
+    @ti.data_oriented
+    class Holder(constants.RuntimeConstants):
+        pass
+
+    runtime.ensure("cpu", "f64")
+    h = Holder()
+    h.rt = ti.field(ti.f64, len(constants.NAMES))
+    out = ti.field(ti.f64, 3)
+    c0 = constants.INDEX["c0"]
+
+    @ti.kernel
+    def probe():
+        for _ in range(1):
+            h.load_constants()
+            h.rt[c0] = 7.0  # the field changes; the loaded vector does not
+            out[0] = h.const("c0")
+            h.forget_constants()
+            out[1] = h.const("c0")
+        out[2] = h.const("c0")
+
+    h.rt[c0] = 3.0
+    probe()
+    assert out.to_numpy().tolist() == [3.0, 7.0, 7.0]
+    assert constants._LOADED == {}
+    sim.close()

@@ -48,9 +48,41 @@ def from_params(prm) -> dict:
                   prm.gravity, prm.conduction if prm.energy else 0.0)
 
 
+# While a kernel is compiled: the local vector that :meth:`RuntimeConstants.load_constants`
+# read for a field, which ``const`` then returns entries of (a compile-time note).
+_LOADED: dict = {}
+
+
+def _compiling():
+    return ti.lang.impl.get_runtime().compiling_callable
+
+
+def _has_loaded(field) -> bool:
+    got = _LOADED.get(id(field))
+    return got is not None and got[0] is _compiling()
+
+
+def _loaded(field) -> tuple:
+    return (_LOADED[id(field)][1],)  # a tuple: what ti.static lets through
+
+
+def _note(field, values) -> None:
+    if values is None:
+        _LOADED.pop(id(field), None)
+    else:
+        _LOADED[id(field)] = (_compiling(), values)
+
+
 class RuntimeConstants:
     """Mixin: :meth:`const` gives a constant by name inside a ``ti.func``: the bound field's
-    entry (``rt``, read at run time) or, unbound, the Python float (compiled in)."""
+    entry (``rt``, read at run time) or, unbound, the Python float (compiled in).
+
+    A loop body that evaluates pairs reads the field once per particle (or block of lanes),
+    not once per pair: ``s.load_constants()`` at its top and ``s.forget_constants()`` at its
+    end, and every ``const`` between them (of any object bound to the same field: the scheme,
+    its EOS) returns an entry of the loaded vector. The values are the same, so are the
+    results. (LLVM cannot hoist a field's read out of a loop that also stores into fields:
+    they share one buffer. docs/performance.md measures what the per-pair reads cost.)"""
 
     rt = None  # the field of the NAMES, once bound
     rt_host: dict = {}
@@ -61,6 +93,25 @@ class RuntimeConstants:
     @ti.func
     def const(self, name: ti.template()):
         if ti.static(self.rt_bound()):
-            return self.rt[INDEX[name]]
+            if ti.static(_has_loaded(self.rt)):
+                return ti.static(_loaded(self.rt))[0][INDEX[name]]
+            else:
+                return self.rt[INDEX[name]]
         else:
             return ti.cast(self.rt_host[name], float)
+
+    @ti.func
+    def load_constants(self):
+        """Read every runtime constant once into a local vector of the calling block, which
+        ``const`` (of this field) returns entries of until :meth:`forget_constants`, called in
+        the same block; nothing while the constants are compiled in."""
+        if ti.static(self.rt_bound()):
+            k = ti.Vector.zero(float, ti.static(len(NAMES)))
+            for q in ti.static(range(len(NAMES))):
+                k[q] = self.rt[q]
+            ti.static(_note(self.rt, k))
+
+    @ti.func
+    def forget_constants(self):
+        if ti.static(self.rt_bound()):
+            ti.static(_note(self.rt, None))
