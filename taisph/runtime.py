@@ -39,6 +39,9 @@ def ensure(arch: str = "cpu", precision: str = "f64") -> int:
         raise bad("precision", precision, "'f32' or 'f64'")
     key = (arch, precision)
     close_open_builders()
+    from .physics.constants import forget_all
+
+    forget_all()  # a note a failed compilation left (physics/constants.py) must not outlive it
     if _current["key"] == key:
         return _current["generation"]
     fp = ti.f32 if precision == "f32" else ti.f64

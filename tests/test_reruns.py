@@ -144,17 +144,25 @@ def test_close_returns_the_memory_of_simulations():
     assert grow < 0.5, f"RSS grows {grow:.2f} MB per Simulation: {rss}"
 
 
-def test_constants_are_read_once_a_row_from_the_field_and_forgotten_after():
+def test_constants_are_read_once_a_row_from_the_field_and_forgotten_after(monkeypatch):
     """physics/constants.py: between load_constants and forget_constants ``const`` returns the
-    values read at load (one read a particle, not one a pair), after it the field again; every
-    loop of a step forgets what it loaded."""
+    values read at load (one read a particle, not one a pair), in nested loops and branches
+    too, after it the field again; the step's kernels take that path, every loop forgets what
+    it loaded, and a note left by a compilation that raised does not outlive it."""
     import taichi as ti
 
     from taisph import runtime
     from taisph.physics import constants
 
-    sim = taisph.Simulation(taisph.scenes.dam_break(dx=0.1), precision="f64", preflight=False)
+    hits = []
+    loaded = constants._loaded
+    monkeypatch.setattr(constants, "_loaded", lambda field: hits.append(1) or loaded(field))
+    # a size of its own: its kernels compile here (the Python front end runs even when
+    # Taichi's offline cache then finds the machine code)
+    sim = taisph.Simulation(taisph.scenes.dam_break(dx=0.0975), precision="f64",
+                            preflight=False)
     sim.run(steps=4)  # a separate step (lists built) and fused ones
+    assert len(hits) > 20, "the step's pair terms did not read the loaded constants"
     assert constants._LOADED == {}
 
     @ti.data_oriented
@@ -164,21 +172,50 @@ def test_constants_are_read_once_a_row_from_the_field_and_forgotten_after():
     runtime.ensure("cpu", "f64")
     h = Holder()
     h.rt = ti.field(ti.f64, len(constants.NAMES))
-    out = ti.field(ti.f64, 3)
+    out = ti.field(ti.f64, 4)
     c0 = constants.INDEX["c0"]
 
-    @ti.kernel
-    def probe():
-        for _ in range(1):
-            h.load_constants()
-            h.rt[c0] = 7.0  # the field changes; the loaded vector does not
-            out[0] = h.const("c0")
-            h.forget_constants()
-            out[1] = h.const("c0")
-        out[2] = h.const("c0")
+    def make_probe():
+        @ti.kernel
+        def probe():
+            for _ in range(1):
+                h.load_constants()
+                h.rt[c0] = 7.0  # the field changes; the loaded vector does not
+                out[0] = h.const("c0")
+                for j in range(3):
+                    if j == 2:
+                        out[3] = h.const("c0") * j
+                h.forget_constants()
+                out[1] = h.const("c0")
+            out[2] = h.const("c0")
+        return probe
 
     h.rt[c0] = 3.0
-    probe()
-    assert out.to_numpy().tolist() == [3.0, 7.0, 7.0]
+    make_probe()()
+    assert out.to_numpy().tolist() == [3.0, 7.0, 7.0, 6.0]
+    assert constants._LOADED == {}
+
+    @ti.kernel
+    def fails():
+        for _ in range(1):
+            h.load_constants()
+            out[0] = h.const("no_such_constant")
+            h.forget_constants()
+
+    with pytest.raises(Exception, match="no_such_constant"):
+        fails()
+    assert constants._LOADED != {}  # the compilation raised between load and forget
+
+    @ti.kernel
+    def plain():
+        out[0] = h.const("c0")  # no load here: the field, not the failed kernel's vector
+
+    h.rt[c0] = 5.0
+    plain()
+    assert out[0] == 5.0
+    runtime.ensure("cpu", "f64")  # what a new Simulation calls first drops the note
+    assert constants._LOADED == {}
+    make_probe()()
+    assert out.to_numpy().tolist() == [5.0, 7.0, 7.0, 10.0]
     assert constants._LOADED == {}
     sim.close()

@@ -13,6 +13,8 @@ old arithmetic order, so the results are the same bit for bit as with the consta
 in.
 """
 
+import sys
+
 import taichi as ti
 
 NAMES = ("rho0", "c0", "c02", "pb", "tait_b", "rho_floor", "gm1", "ggm1", "neg_av_alpha",
@@ -54,12 +56,22 @@ _LOADED: dict = {}
 
 
 def _compiling():
-    return ti.lang.impl.get_runtime().compiling_callable
+    """The front end's context of the kernel being compiled: a new Python object each
+    compilation, held by its note, so never reused while noted (the C++ kernel's wrapper is
+    not such a key: after a compilation that raised, pybind hands the next kernel at the freed
+    address the same wrapper). None outside Taichi's front end, or where it was not found: then
+    nothing is noted and ``const`` reads the field."""
+    f = sys._getframe(1)
+    while f is not None:
+        if f.f_code.co_name == "taichi_ast_generator":  # Taichi's own name, which its warnings use
+            return f.f_locals.get("ctx")
+        f = f.f_back
+    return None
 
 
 def _has_loaded(field) -> bool:
     got = _LOADED.get(id(field))
-    return got is not None and got[0] is _compiling()
+    return got is not None and got[0] is not None and got[0] is _compiling()
 
 
 def _loaded(field) -> tuple:
@@ -67,10 +79,18 @@ def _loaded(field) -> tuple:
 
 
 def _note(field, values) -> None:
-    if values is None:
+    now = _compiling()
+    for key in [key for key, (owner, _) in _LOADED.items() if owner is not now]:
+        del _LOADED[key]  # left by a compilation that raised between load and forget
+    if values is None or now is None:
         _LOADED.pop(id(field), None)
     else:
-        _LOADED[id(field)] = (_compiling(), values)
+        _LOADED[id(field)] = (now, values)
+
+
+def forget_all() -> None:
+    """Drop every note (called where no kernel is being compiled: a new Simulation's start)."""
+    _LOADED.clear()
 
 
 class RuntimeConstants:
