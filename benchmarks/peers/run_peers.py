@@ -32,8 +32,9 @@ the table says so instead of carrying a row for it.
 The 3-D set also runs SPlisHSPlasH's WCSPH (``pip install pysplishsplash`` into the peers'
 environment; issue 19) on 1 and ``--ranks`` OpenMP threads, on taisph's fluid lattice, with its
 Tait stiffness matched to taisph's c0 and its dt fixed at taisph's (``splash_scene``): its own
-defaults (stiffness 50 Pa, a CFL step) compress this water by most of its volume. Its walls are
-a volume map, so the table's "fluid Mps/s" column counts fluid particle-steps for every row.
+defaults (stiffness 50 Pa, a CFL step) compress this water (by 77 %, as issue 19 reports). Its
+walls are a volume map, so the table's "fluid Mps/s" column counts fluid particle-steps for
+every row.
 """
 from __future__ import annotations
 
