@@ -579,9 +579,7 @@ class WCSPH(rt_constants.RuntimeConstants):
         if ti.static(runtime.serial_loops()):
             ti.loop_config(serialize=True)
         for i in range(self.n):
-            self.load_constants()
             self.eos_one(i)
-            self.forget_constants()
         self.walls_body(ns, cutoff)
 
     # ------------------------------------------------------------------ gradient correction, eqs. (77)-(79)

@@ -71,7 +71,7 @@ def _compiling():
 
 def _has_loaded(field) -> bool:
     got = _LOADED.get(id(field))
-    return got is not None and got[0] is not None and got[0] is _compiling()
+    return got is not None and got[0] is _compiling()  # (a note's owner is never None)
 
 
 def _loaded(field) -> tuple:
