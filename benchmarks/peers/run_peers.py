@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import os
 import re
@@ -105,7 +106,7 @@ def ensure_env(skip_install: bool, splash: bool = False) -> None:
         if skip_install:
             sys.exit(f"run_peers: pysplishsplash is missing from {VENV}; run without --skip-install")
         subprocess.check_call([str(py), "-m", "pip", "install", "-q", "pysplishsplash"])
-    if splash and not sorted(Path("/usr/lib").glob("**/libGLdispatch.so.0")):
+    if splash and find_gl_dispatch() is None:
         if os.geteuid() == 0 and not skip_install:
             subprocess.check_call(["apt-get", "install", "-y", "-q", "libglvnd0"],
                                   stdout=subprocess.DEVNULL)
@@ -426,14 +427,13 @@ def splash_data() -> Path:
     return VENV / "bin" / "data"
 
 
-def gl_dispatch() -> str:
+def find_gl_dispatch() -> str | None:
     """pysplishsplash links libGLdispatch.so.0 (its GUI) even headless; it must be preloaded."""
     found = sorted(Path("/usr/lib").glob("**/libGLdispatch.so.0"))
-    if not found:
-        raise RuntimeError("libGLdispatch.so.0 not found (apt-get install libglvnd0)")
-    return str(found[0])
+    return str(found[0]) if found else None
 
 
+@functools.lru_cache(maxsize=None)
 def taisph_time_step(dx: float) -> dict:
     """taisph's own dt and EOS constants for its 3-D dam break (host-side, no compile)."""
     sys.path.insert(0, str(ROOT))
@@ -452,7 +452,7 @@ def run_splash(dx, steps, threads):
     with tempfile.TemporaryDirectory() as d:
         scene = Path(d) / "dam_break_3d.json"
         scene.write_text(json.dumps(splash_scene(dx, **c)))
-        env = dict(peer_env(), OMP_NUM_THREADS=str(threads), LD_PRELOAD=gl_dispatch())
+        env = dict(peer_env(), OMP_NUM_THREADS=str(threads), LD_PRELOAD=find_gl_dispatch())
         out, wall, rss = run_timed([str(VENV / "bin" / "python"), "-c", SPLASH_SCRIPT, str(scene),
                                     str(steps), str(Path(d) / "out")], env=env, cwd=d)
     if "RESULT " not in out:
