@@ -1,0 +1,106 @@
+#!/usr/bin/env python3
+"""Instructions a step of the compiled kernels, counted by valgrind, for one or more checkouts:
+a figure the machine's load cannot move (this VM has no hardware counters for ``perf``, and its
+speed moves by up to 2x between timed runs; docs/performance.md).
+
+    python benchmarks/instructions.py TREE [TREE ...] [--precision f64] [--dx 0.02]
+        [--short 20] [--long 120] [--simulation]
+
+For each TREE (a directory holding ``taisph``: a ``git worktree`` of a commit) the 2-D dam break
+runs as a one-rank ``DistributedSimulation`` (``--simulation``: a ``Simulation``) with
+``TAISPH_THREADS=1``, first once natively to fill a private Taichi offline cache (so that neither
+counted run compiles), then twice under ``valgrind --tool=cachegrind --cache-sim=no
+--smc-check=all``, for ``--short`` and ``--long`` steps. The instructions of the JIT-compiled
+kernels (cachegrind's ``???:???``: Taichi's code has no symbols) of the long run less the short
+one's, over the steps between, are the kernels' instructions a step (set-up, compilation and
+the first steps cancel). Prints them per tree and the ratio to the first tree. Needs valgrind
+(Debian's package); each tree takes some minutes.
+"""
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+STEPPER = r"""
+import sys
+sys.path.insert(0, sys.argv[1])
+import taisph
+n, prec, dx, which = int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5]
+if which != "simulation":
+    # (before the scene: MPI's start-up under valgrind aborts once the heap has grown,
+    # "brk segment overflow")
+    from taisph.parallel.driver import DistributedSimulation
+scene = taisph.scenes.dam_break(dim=2, dx=dx)
+if which == "simulation":
+    sim = taisph.Simulation(scene, arch="cpu", precision=prec)
+else:
+    sim = DistributedSimulation(scene, arch="cpu", precision=prec)
+for _ in range(n):
+    sim.step()
+"""
+
+
+def jit_instructions(out_file: Path) -> int:
+    """The ``???:???`` line of cg_annotate: the instructions of code without symbols."""
+    text = subprocess.run(["cg_annotate", str(out_file)], capture_output=True, text=True,
+                          check=True).stdout
+    for line in text.splitlines():
+        m = re.match(r"\s*([\d,]+)\s.*\?\?\?:\?\?\?\s*$", line)
+        if m:
+            return int(m.group(1).replace(",", ""))
+    raise RuntimeError(f"no ???:??? line in cg_annotate {out_file}")
+
+
+def count(tree: Path, args, work: Path) -> float:
+    script = work / "stepper.py"
+    script.write_text(STEPPER)
+    env = dict(os.environ, TAISPH_THREADS="1", OMP_NUM_THREADS="1",
+               TI_OFFLINE_CACHE_FILE_PATH=str(work / f"cache-{abs(hash(str(tree)))}"))
+    which = "simulation" if args.simulation else "distributed"
+    base = [sys.executable, str(script), str(tree)]
+    tail = [args.precision, str(args.dx), which]
+    subprocess.run(base + ["2"] + tail, env=env, check=True, capture_output=True)  # fills the cache
+    jit = {}
+    for n in (args.short, args.long):
+        out = work / f"cg.{abs(hash(str(tree)))}.{n}"
+        run = subprocess.run(["valgrind", "--tool=cachegrind", "--cache-sim=no",
+                              "--smc-check=all", f"--cachegrind-out-file={out}"]
+                             + base + [str(n)] + tail, env=env, capture_output=True, text=True)
+        if run.returncode != 0:
+            sys.exit(f"instructions: {tree}, {n} steps under valgrind failed (exit "
+                     f"{run.returncode}):\n{run.stderr[-3000:]}")
+        jit[n] = jit_instructions(out)
+    return (jit[args.long] - jit[args.short]) / (args.long - args.short)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("trees", nargs="+", type=Path)
+    ap.add_argument("--precision", default="f64", choices=["f32", "f64"])
+    ap.add_argument("--dx", type=float, default=0.02)
+    ap.add_argument("--short", type=int, default=20)
+    ap.add_argument("--long", type=int, default=120)
+    ap.add_argument("--simulation", action="store_true",
+                    help="a one-process Simulation instead of a one-rank DistributedSimulation")
+    a = ap.parse_args(argv)
+    if a.long <= a.short:
+        ap.error(f"--long ({a.long}) must be larger than --short ({a.short})")
+    with tempfile.TemporaryDirectory() as tmp:
+        per_step = {}
+        for tree in a.trees:
+            per_step[tree] = count(tree.resolve(), a, Path(tmp))
+            print(f"{tree}: {per_step[tree] / 1e6:.4f} M instructions a step", flush=True)
+    first = per_step[a.trees[0]]
+    print(f"\n2-D dam break dx={a.dx}, {a.precision}, "
+          f"{'Simulation' if a.simulation else 'DistributedSimulation on 1 rank'}, 1 thread, "
+          f"steps {a.short}..{a.long}")
+    print("| tree | M instructions a step | against the first |\n|---|---|---|")
+    for tree, v in per_step.items():
+        print(f"| {tree} | {v / 1e6:.3f} | {v / first:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
