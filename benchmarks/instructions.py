@@ -19,6 +19,7 @@ the first steps cancel). Prints them per tree and the ratio to the first tree. N
 import argparse
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -62,7 +63,9 @@ def count(tree: Path, args, work: Path) -> float:
     which = "simulation" if args.simulation else "distributed"
     base = [sys.executable, str(script), str(tree)]
     tail = [args.precision, str(args.dx), which]
-    subprocess.run(base + ["2"] + tail, env=env, check=True, capture_output=True)  # fills the cache
+    warm = subprocess.run(base + ["2"] + tail, env=env, capture_output=True, text=True)  # the cache
+    if warm.returncode != 0:
+        sys.exit(f"instructions: {tree} does not run (exit {warm.returncode}):\n{warm.stderr[-3000:]}")
     jit = {}
     for n in (args.short, args.long):
         out = work / f"cg.{abs(hash(str(tree)))}.{n}"
@@ -88,6 +91,12 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.long <= a.short:
         ap.error(f"--long ({a.long}) must be larger than --short ({a.short})")
+    for tool in ("valgrind", "cg_annotate"):
+        if shutil.which(tool) is None:
+            ap.error(f"{tool} not found: install Debian's valgrind package")
+    for tree in a.trees:
+        if not (tree / "taisph" / "__init__.py").is_file():
+            ap.error(f"{tree} holds no taisph package (a worktree of a commit is expected)")
     with tempfile.TemporaryDirectory() as tmp:
         per_step = {}
         for tree in a.trees:
