@@ -110,8 +110,9 @@ def ensure_env(skip_install: bool, splash: bool = False) -> None:
         if os.geteuid() == 0 and not skip_install:
             subprocess.check_call(["apt-get", "install", "-y", "-q", "libglvnd0"],
                                   stdout=subprocess.DEVNULL)
-        else:
-            sys.exit("run_peers: libGLdispatch.so.0 is missing: apt-get install libglvnd0")
+        if find_gl_dispatch() is None:  # (run_splash preloads what this finds)
+            sys.exit("run_peers: libGLdispatch.so.0 is missing under /usr/lib: "
+                     "apt-get install libglvnd0")
     if shutil.which("mpirun") is None or not Path("/usr/lib/x86_64-linux-gnu/libmpich.so.12").exists():
         if os.geteuid() == 0 and not skip_install:
             subprocess.check_call(["apt-get", "install", "-y", "-q", "mpich"],
