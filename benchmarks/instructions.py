@@ -58,8 +58,9 @@ def jit_instructions(out_file: Path) -> int:
 def count(tree: Path, args, work: Path) -> float:
     script = work / "stepper.py"
     script.write_text(STEPPER)
+    key = abs(hash(str(tree)))  # the tree's own cache and counts in the shared directory
     env = dict(os.environ, TAISPH_THREADS="1", OMP_NUM_THREADS="1",
-               TI_OFFLINE_CACHE_FILE_PATH=str(work / f"cache-{abs(hash(str(tree)))}"))
+               TI_OFFLINE_CACHE_FILE_PATH=str(work / f"cache-{key}"))
     which = "simulation" if args.simulation else "distributed"
     base = [sys.executable, str(script), str(tree)]
     tail = [args.precision, str(args.dx), which]
@@ -68,7 +69,7 @@ def count(tree: Path, args, work: Path) -> float:
         sys.exit(f"instructions: {tree} does not run (exit {warm.returncode}):\n{warm.stderr[-3000:]}")
     jit = {}
     for n in (args.short, args.long):
-        out = work / f"cg.{abs(hash(str(tree)))}.{n}"
+        out = work / f"cg.{key}.{n}"
         run = subprocess.run(["valgrind", "--tool=cachegrind", "--cache-sim=no",
                               "--smc-check=all", f"--cachegrind-out-file={out}"]
                              + base + [str(n)] + tail, env=env, capture_output=True, text=True)
