@@ -320,11 +320,11 @@ class VerletList:
         self.capacity = 0
         self._tree = None
         self.pairs = None  # the storage of a scheme that evaluates each pair once (request_pairs)
+        self.has_pairs = False
         self.rev = None
         self.own_i = None
         self.pair_slots = 0
         self.pair_spills = 0  # pairs of the last build past the slots (evaluated in both rows)
-        self._pair_tree = None
         # entries the last build counted (every row's), and fluid pairs (of the rows that fitted)
         self.counted = self.pairs_counted = 0
         # the least entries and pair slots the first build allocates (a rank's share of the
@@ -338,11 +338,12 @@ class VerletList:
         ``own_q``: row and entry of slot p; ``n_own`` of them, slots 1 .. n_own; slot 0 means
         "zero terms"), for a pass over pairs rather than rows, ``lanes`` at a time (the slots
         run on to a whole number of lanes). The values stored per slot belong to the scheme:
-        ``storage.allocate(fb, slots)`` places them at the first :meth:`link`
-        (:meth:`allocate_pairs`). Before the first :meth:`build`."""
+        ``storage.allocate(fb, slots)`` places them with the lists at the first :meth:`build`
+        (:meth:`allocate`). Before the first :meth:`build`."""
         if self.nbr is not None:
             raise RuntimeError("request_pairs after the lists were allocated")
         self.pairs = storage
+        self.has_pairs = True
         self.pair_pad = max(int(lanes), 1) + 1
         self.own_count = ti.field(ti.i32)
         self.own_base = ti.field(ti.i32)
@@ -350,15 +351,23 @@ class VerletList:
         self.n_own = ti.field(ti.i32)
         # its own tree: a root-level scalar next to 64-bit fields shared a word with the first
         # f64 element on Vulkan/OpenGL (every build overwrote rho and drho_prev of slot 0)
+        self.pairs_seen = ti.field(ti.i32)  # fluid pairs (each once) that count_rows met
         own_fb = ti.FieldsBuilder()
-        own_fb.place(self.n_own)
+        own_fb.place(self.n_own, self.pairs_seen)
         self._n_own_tree = own_fb.finalize()
         self.fb.dense(ti.i, self.n).place(self.own_count)
         self.fb.dense(ti.i, self.n + 1).place(self.own_base)
         self.fb.dense(ti.i, self.n_blocks + 1).place(self.own_block_sum)
 
-    def allocate(self, capacity: int) -> None:
-        """Place the neighbour array (its own SNode tree); before any list kernel is compiled."""
+    def allocate(self, capacity: int, pairs: int = 0) -> None:
+        """Place the neighbour array (its own SNode tree); before any list kernel is compiled.
+        With the pair format, the links and the pair slots for ``pairs`` pairs in the same tree:
+        the scheme's values per slot and the slot's row and entry. Sized by the pairs the rows
+        hold, not by the lists' entries (about 2/5 of them in the dam break: each fluid pair
+        once, no walls); pairs past the slots are evaluated in both rows (:meth:`link`: exact,
+        the lists then count as incomplete). One tree, not two: the pair slots in a tree of
+        their own cost 2.3 % more instructions a step (2-D dam break, f64, one thread: 6.138
+        against 5.996 M, benchmarks/instructions.py, docs/performance.md)."""
         fb = ti.FieldsBuilder()
         self.capacity = int(max(capacity, 1))
         self.nbr = ti.field(ti.i32)
@@ -368,20 +377,11 @@ class VerletList:
             self.own_start = ti.field(ti.i32)  # row i's entry of i itself: the stored pairs follow
             fb.dense(ti.i, self.capacity).place(self.rev)
             fb.dense(ti.i, self.n).place(self.own_start)
+            self.pair_slots = self.pairs.allocate(fb, int(max(pairs, 1)) + self.pair_pad)
+            self.own_i = ti.field(ti.i32)
+            self.own_q = ti.field(ti.i32)
+            fb.dense(ti.i, self.pair_slots).place(self.own_i, self.own_q)
         self._tree = fb.finalize()
-
-    def allocate_pairs(self, pairs: int) -> None:
-        """Place the pair slots for ``pairs`` pairs (their own tree): the scheme's values per
-        slot and the slot's row and entry. Sized by the pairs the rows hold, not by the lists'
-        entries (about 2/5 of them in the dam break: each fluid pair once, no walls); pairs past
-        the slots are evaluated in both rows (:meth:`link`: exact, the lists then count as
-        incomplete)."""
-        fb = ti.FieldsBuilder()
-        self.pair_slots = self.pairs.allocate(fb, int(max(pairs, 1)) + self.pair_pad)
-        self.own_i = ti.field(ti.i32)
-        self.own_q = ti.field(ti.i32)
-        fb.dense(ti.i, self.pair_slots).place(self.own_i, self.own_q)
-        self._pair_tree = fb.finalize()
 
     def bytes_allocated(self) -> int:
         """Bytes of the lists (indices, and with the pair format the links and the pair slots
@@ -392,15 +392,17 @@ class VerletList:
         return b
 
     def destroy(self) -> None:
-        for name in ("_tree", "_pair_tree"):
-            if getattr(self, name) is not None:
-                getattr(self, name).destroy()
-                setattr(self, name, None)
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
 
     @ti.func
     def _count_task(self, i, j, x_ij, r, acc: ti.template()):
         if self.mask.listed(i, j):
             acc.k += 1
+            if ti.static(self.has_pairs):  # a pair row i would hold (:meth:`link`)
+                if self.mask.shared(i) and self.mask.shared(j) and self.pid[j] > self.pid[i]:
+                    acc.p += 1
 
     @ti.func
     def _fill_task(self, i, j, x_ij, r, acc: ti.template()):
@@ -410,16 +412,21 @@ class VerletList:
 
     @ti.kernel
     def count_rows(self, ns: ti.i32, cutoff: float) -> ti.i32:
-        """Row lengths for the list cutoff; returns their total."""
+        """Row lengths for the list cutoff; returns their total (with the pair format, the
+        fluid pairs in ``pairs_seen``)."""
         total = 0
+        if ti.static(self.has_pairs):
+            self.pairs_seen[None] = 0
         if ti.static(runtime.serial_loops()):
             ti.loop_config(serialize=True)
         for i in range(self.n):
-            acc = ti.Struct(k=0)
+            acc = ti.Struct(k=0, p=0)
             if self.mask.row(i):
                 self.cells.for_each_neighbor(i, ns, cutoff, self._count_task, acc)
             self.count[i] = acc.k
             total += acc.k
+            if ti.static(self.has_pairs):
+                self.pairs_seen[None] += acc.p
         return total
 
     @ti.kernel
@@ -449,11 +456,10 @@ class VerletList:
         holds it in slot p (j's id below i's: the terms are read back with their antisymmetric
         parts negated), ``-1`` where row i evaluates the pair when it sums (j a wall: the
         storing pass then reads no wall, so it may run beside the wall pass; or j's row did
-        not fit; or no pair slot was left, :meth:`allocate_pairs`). Row j holds i: both are fluid and the cutoff is one for all."""
+        not fit; or no pair slot was left, :meth:`allocate`). Row j holds i: both are fluid and
+        the cutoff is one for all."""
         total = int(self._link_rows())
         self.pairs_counted = total
-        if self.own_i is None:  # the first build: the slots for its pairs and a margin
-            self.allocate_pairs(max(int(self.pair_margin * total), self.least_pairs) + PAIR_EXTRA)
         last = self.pair_slots - self.pair_pad  # the lane pass writes up to lanes slots past
         self.pair_spills = max(0, total - last)
         self._link_slots(last)
@@ -540,13 +546,16 @@ class VerletList:
         ordered by them); returns the number of particles that did not fit (they use the cell
         search). The first build allocates ``list_margin`` times the entries it counts (room for
         compression; ``LIST_MARGIN``, on ranks ``RANK_LIST_MARGIN``), and at least
-        ``least_entries``."""
+        ``least_entries``; with the pair format ``pair_margin`` times the fluid pairs it counts
+        (``PAIR_MARGIN``, ``RANK_PAIR_MARGIN``) and ``PAIR_EXTRA``, at least ``least_pairs``."""
         cutoff = support + self.skin_length
         ns = self.cells.search_range(cutoff)
         total = int(self.count_rows(ns, cutoff))
         self.counted = total
         if self.nbr is None:
-            self.allocate(max(int(self.list_margin * total), self.least_entries) + 1024)
+            pairs = int(self.pairs_seen[None]) if self.has_pairs else 0
+            self.allocate(max(int(self.list_margin * total), self.least_entries) + 1024,
+                          max(int(self.pair_margin * pairs), self.least_pairs) + PAIR_EXTRA)
         spills = int(self._fill(ns, cutoff))
         if self.pairs is not None:
             self.link()

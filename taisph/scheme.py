@@ -151,7 +151,7 @@ class PairStore:
     """The scheme's record of each pair evaluated once (the force, then the terms' channels),
     one array per value over the lists' pair slots: a pass over the slots in lanes writes each
     contiguously (what lets LLVM pack it into SIMD instructions). Placed by the lists at their
-    first build, for the pairs they then hold (:meth:`VerletList.allocate_pairs`); slot 0 stays
+    first build, for the pairs they then hold (:meth:`VerletList.allocate`); slot 0 stays
     zero (j = i)."""
 
     def __init__(self, width: int, dtype, block: int = 0):
@@ -309,6 +309,11 @@ class WCSPH(rt_constants.RuntimeConstants):
             block = 0 if runtime.serial_loops() else self.lanes
             self.pairs = PairStore(self.pair_width, real, block)
             self.search.request_pairs(self.pairs, self.lanes)
+        # the storing pass's first slot: 1 in a flat array (slot 0 is never written: zero), 0
+        # in blocks of lanes (its blocks must be the storage's; slot 0 masked to zero). From
+        # slot 0 in a flat array cost 4.6 % more instructions a step (2-D dam break, f64, one
+        # thread: 6.419 against 6.138 M, benchmarks/instructions.py, docs/performance.md)
+        self.first_slot = 0 if self.pairs is not None and self.pairs.block > 1 else 1
         self.lane_type = ti.types.vector(max(self.lanes, 1), real)
         self.stats_host = None
         # the reduced statistics come back through a host array the kernel writes: measured
@@ -827,13 +832,14 @@ class WCSPH(rt_constants.RuntimeConstants):
 
     @ti.func
     def _store_lanes(self, blk, cutoff):
-        """Slots ``lanes * blk`` .. of the lists' pairs (:meth:`VerletList.link`): loads
-        ``lanes`` pairs into lane vectors, evaluates the same terms as the rows
+        """Slots ``first_slot + lanes * blk`` .. of the lists' pairs (:meth:`VerletList.link`):
+        loads ``lanes`` pairs into lane vectors, evaluates the same terms as the rows
         (:func:`taisph.physics.terms.evaluate` on lanes, its branches being selects) and
         stores them, so that LLVM packs the block into SIMD instructions (the force pass on
         one thread 1.36 against 2.20 ms row by row, benchmarks/profile_step.py). Bit for bit
         the row-by-row values (tests/test_neighbors.py)."""
         L = ti.static(self.lanes)
+        first = ti.static(self.first_slot)
         dim = ti.static(self.dim)
         n_own = self.search.n_own[None]
         xs = [self.lane_type(0.0) for _ in ti.static(range(dim))]
@@ -851,7 +857,7 @@ class WCSPH(rt_constants.RuntimeConstants):
         Pa = [self.lane_type(0.0) for _ in ti.static(range(K))]
         Pb = [self.lane_type(0.0) for _ in ti.static(range(K))]
         for l in ti.static(range(L)):
-            p = ti.min(blk * L + l, n_own)  # past the end: the last pair again
+            p = ti.min(first + blk * L + l, n_own)  # past the end: the last pair again
             i = self.search.own_i[p]
             j = self.search.nbr[self.search.own_q[p]]
             d = self.cells.displacement(self.x[i], self.x[j])
@@ -906,16 +912,17 @@ class WCSPH(rt_constants.RuntimeConstants):
             w=[pair_w(self, r, h_a, h_b) for _ in ti.static(range(1 if K else 0))]), dim)
         # every lane stored (slots past n_own are spare; slot 0 stays zero: j = i), each value's
         # lanes side by side: conditional or interleaved stores would keep LLVM from packing
-        keep = [inside[l] if ti.static(l > 0) else inside[0] & (blk > 0)
+        keep = [inside[l] & (blk > 0) if ti.static(l == 0 and first == 0) else inside[l]
                 for l in ti.static(range(L))]
         for k in ti.static(range(self.pair_width)):
             for l in ti.static(range(L)):
-                self.pairs.c[k][blk * L + l] = ti.select(keep[l], out[k][l], 0.0)
+                self.pairs.c[k][first + blk * L + l] = ti.select(keep[l], out[k][l], 0.0)
 
     @ti.func
     def lane_blocks(self):
-        """The blocks of ``lanes`` slots that hold slots 0 .. n_own (:meth:`_store_lanes`)."""
-        return (self.search.n_own[None] + self.lanes) // self.lanes
+        """The blocks of ``lanes`` slots that hold slots ``first_slot`` .. n_own
+        (:meth:`_store_lanes`)."""
+        return (self.search.n_own[None] + self.lanes - self.first_slot) // self.lanes
 
     @ti.func
     def store_lanes_body(self, cutoff):

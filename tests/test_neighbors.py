@@ -355,6 +355,23 @@ def test_pairs_past_the_slots_are_evaluated_in_both_rows(monkeypatch):
     assert kept.neighbor_rebuilds > 1
 
 
+def test_count_pass_counts_the_fluid_pairs_the_link_stores():
+    """The first build sizes the pair slots (placed with the lists, one tree) by the fluid pairs
+    its count pass meets, each once (j's id above i's): the pairs the link then gives slots to,
+    and brute force's fluid pairs within the lists' cutoff (support + skin), halved."""
+    sim = taisph.Simulation(_falling_block(), precision="f64", half_pairs=True)
+    sim.run(steps=7)
+    sim.rebuild_neighbors()  # count, fill and link at the current positions
+    nl = sim.neighbors
+    snap = sim.snapshot()
+    x = snap["x"][snap["kind"] == taisph.FLUID].astype(np.float64)
+    both_ways = brute_force_pairs(x, sim.max_support + nl.skin_length)
+    assert nl.spills == 0 and nl.pair_spills == 0
+    assert len(both_ways) > 10 * len(x)
+    assert int(nl.pairs_seen.to_numpy()) == nl.pairs_counted == len(both_ways) // 2
+    assert int(nl.n_own.to_numpy()) == nl.pairs_counted < nl.pair_slots
+
+
 @pytest.mark.parametrize("bad_value", ["yes", 1, 0.5])
 def test_bad_half_pairs_is_refused(bad_value):
     with pytest.raises(taisph.TaisphError, match="half_pairs"):
