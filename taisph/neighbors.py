@@ -366,7 +366,7 @@ class VerletList:
         hold, not by the lists' entries (about 2/5 of them in the dam break: each fluid pair
         once, no walls); pairs past the slots are evaluated in both rows (:meth:`link`: exact,
         the lists then count as incomplete). One tree, not two: the pair slots in a tree of
-        their own cost 2.3 % more instructions a step (2-D dam break, f64, one thread: 6.138
+        their own cost 2.4 % more instructions a step (2-D dam break, f64, one thread: 6.138
         against 5.996 M, benchmarks/instructions.py, docs/performance.md)."""
         fb = ti.FieldsBuilder()
         self.capacity = int(max(capacity, 1))
