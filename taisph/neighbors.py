@@ -320,7 +320,6 @@ class VerletList:
         self.capacity = 0
         self._tree = None
         self.pairs = None  # the storage of a scheme that evaluates each pair once (request_pairs)
-        self.has_pairs = False
         self.rev = None
         self.own_i = None
         self.pair_slots = 0
@@ -343,7 +342,6 @@ class VerletList:
         if self.nbr is not None:
             raise RuntimeError("request_pairs after the lists were allocated")
         self.pairs = storage
-        self.has_pairs = True
         self.pair_pad = max(int(lanes), 1) + 1
         self.own_count = ti.field(ti.i32)
         self.own_base = ti.field(ti.i32)
@@ -358,6 +356,11 @@ class VerletList:
         self.fb.dense(ti.i, self.n).place(self.own_count)
         self.fb.dense(ti.i, self.n + 1).place(self.own_base)
         self.fb.dense(ti.i, self.n_blocks + 1).place(self.own_block_sum)
+
+    @property
+    def has_pairs(self) -> bool:
+        """Whether a scheme requested the pair format (a compile-time choice of the kernels)."""
+        return self.pairs is not None
 
     def allocate(self, capacity: int, pairs: int = 0) -> None:
         """Place the neighbour array (its own SNode tree); before any list kernel is compiled.

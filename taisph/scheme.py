@@ -179,6 +179,15 @@ class PairStore:
     def bytes_per_slot(self) -> int:
         return self.width * (8 if self.dtype == ti.f64 else 4)
 
+    @property
+    def first_slot(self) -> int:
+        """The storing pass's first slot (WCSPH._store_lanes): 1 in a flat array (slot 0 is
+        never written: zero), 0 in blocks of lanes (the pass's blocks must be the storage's;
+        slot 0 masked to zero). From slot 0 in a flat array cost 4.6 % more instructions a step
+        (2-D dam break, f64, one thread: 6.419 against 6.138 M, benchmarks/instructions.py,
+        docs/performance.md)."""
+        return 0 if self.block > 1 else 1
+
     @ti.func
     def record(self, p):
         """The stored record of slot p (a vector of ``width``)."""
@@ -309,11 +318,6 @@ class WCSPH(rt_constants.RuntimeConstants):
             block = 0 if runtime.serial_loops() else self.lanes
             self.pairs = PairStore(self.pair_width, real, block)
             self.search.request_pairs(self.pairs, self.lanes)
-        # the storing pass's first slot: 1 in a flat array (slot 0 is never written: zero), 0
-        # in blocks of lanes (its blocks must be the storage's; slot 0 masked to zero). From
-        # slot 0 in a flat array cost 4.6 % more instructions a step (2-D dam break, f64, one
-        # thread: 6.419 against 6.138 M, benchmarks/instructions.py, docs/performance.md)
-        self.first_slot = 0 if self.pairs is not None and self.pairs.block > 1 else 1
         self.lane_type = ti.types.vector(max(self.lanes, 1), real)
         self.stats_host = None
         # the reduced statistics come back through a host array the kernel writes: measured
@@ -832,14 +836,15 @@ class WCSPH(rt_constants.RuntimeConstants):
 
     @ti.func
     def _store_lanes(self, blk, cutoff):
-        """Slots ``first_slot + lanes * blk`` .. of the lists' pairs (:meth:`VerletList.link`):
-        loads ``lanes`` pairs into lane vectors, evaluates the same terms as the rows
-        (:func:`taisph.physics.terms.evaluate` on lanes, its branches being selects) and
+        """Slots ``pairs.first_slot + lanes * blk`` .. of the lists' pairs
+        (:meth:`VerletList.link`): loads ``lanes`` pairs into lane vectors, evaluates the same
+        terms as the rows (:func:`taisph.physics.terms.evaluate` on lanes, its branches being
+        selects) and
         stores them, so that LLVM packs the block into SIMD instructions (the force pass on
         one thread 1.36 against 2.20 ms row by row, benchmarks/profile_step.py). Bit for bit
         the row-by-row values (tests/test_neighbors.py)."""
         L = ti.static(self.lanes)
-        first = ti.static(self.first_slot)
+        first = ti.static(self.pairs.first_slot)
         dim = ti.static(self.dim)
         n_own = self.search.n_own[None]
         xs = [self.lane_type(0.0) for _ in ti.static(range(dim))]
@@ -920,9 +925,9 @@ class WCSPH(rt_constants.RuntimeConstants):
 
     @ti.func
     def lane_blocks(self):
-        """The blocks of ``lanes`` slots that hold slots ``first_slot`` .. n_own
+        """The blocks of ``lanes`` slots that hold slots ``pairs.first_slot`` .. n_own
         (:meth:`_store_lanes`)."""
-        return (self.search.n_own[None] + self.lanes - self.first_slot) // self.lanes
+        return (self.search.n_own[None] + self.lanes - self.pairs.first_slot) // self.lanes
 
     @ti.func
     def store_lanes_body(self, cutoff):
