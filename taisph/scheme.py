@@ -839,10 +839,9 @@ class WCSPH(rt_constants.RuntimeConstants):
         """Slots ``pairs.first_slot + lanes * blk`` .. of the lists' pairs
         (:meth:`VerletList.link`): loads ``lanes`` pairs into lane vectors, evaluates the same
         terms as the rows (:func:`taisph.physics.terms.evaluate` on lanes, its branches being
-        selects) and
-        stores them, so that LLVM packs the block into SIMD instructions (the force pass on
-        one thread 1.36 against 2.20 ms row by row, benchmarks/profile_step.py). Bit for bit
-        the row-by-row values (tests/test_neighbors.py)."""
+        selects) and stores them, so that LLVM packs the block into SIMD instructions (the
+        force pass on one thread 1.36 against 2.20 ms row by row, benchmarks/profile_step.py).
+        Bit for bit the row-by-row values (tests/test_neighbors.py)."""
         L = ti.static(self.lanes)
         first = ti.static(self.pairs.first_slot)
         dim = ti.static(self.dim)
