@@ -4,10 +4,12 @@ a figure the machine's load cannot move (this VM has no hardware counters for ``
 speed moves by up to 2x between timed runs; docs/performance.md).
 
     python benchmarks/instructions.py TREE [TREE ...] [--precision f64] [--dx 0.02]
-        [--short 20] [--long 120] [--simulation]
+        [--short 20] [--long 120] [--simulation] [--dim 2] [--both-sides]
 
-For each TREE (a directory holding ``taisph``: a ``git worktree`` of a commit) the 2-D dam break
-runs as a one-rank ``DistributedSimulation`` (``--simulation``: a ``Simulation``) with
+For each TREE (a directory holding ``taisph``: a ``git worktree`` of a commit) the dam break
+(``--dim`` 2 or 3) runs as a one-rank ``DistributedSimulation`` (``--simulation``: a
+``Simulation``; with ``--both-sides`` one that evaluates each pair from both of its particles,
+``half_pairs=False``, the loop bodies of Taichi's threads run serially) with
 ``TAISPH_THREADS=1``, first once natively to fill a private Taichi offline cache (so that neither
 counted run compiles), then twice under ``valgrind --tool=cachegrind --cache-sim=no
 --smc-check=all``, for ``--short`` and ``--long`` steps. The instructions of the JIT-compiled
@@ -30,12 +32,15 @@ import sys
 sys.path.insert(0, sys.argv[1])
 import taisph
 n, prec, dx, which = int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5]
+dim = int(sys.argv[6])
 if which != "simulation":
     # (before the scene: MPI's start-up under valgrind aborts once the heap has grown,
     # "brk segment overflow")
     from taisph.parallel.driver import DistributedSimulation
-scene = taisph.scenes.dam_break(dim=2, dx=dx)
-if which == "simulation":
+scene = taisph.scenes.dam_break(dim=dim, dx=dx)
+if which == "both-sides":
+    sim = taisph.Simulation(scene, arch="cpu", precision=prec, half_pairs=False)
+elif which == "simulation":
     sim = taisph.Simulation(scene, arch="cpu", precision=prec)
 else:
     sim = DistributedSimulation(scene, arch="cpu", precision=prec)
@@ -61,9 +66,10 @@ def count(tree: Path, args, work: Path) -> float:
     key = abs(hash(str(tree)))  # the tree's own cache and counts in the shared directory
     env = dict(os.environ, TAISPH_THREADS="1", OMP_NUM_THREADS="1",
                TI_OFFLINE_CACHE_FILE_PATH=str(work / f"cache-{key}"))
-    which = "simulation" if args.simulation else "distributed"
+    which = ("both-sides" if args.both_sides else "simulation" if args.simulation
+             else "distributed")
     base = [sys.executable, str(script), str(tree)]
-    tail = [args.precision, str(args.dx), which]
+    tail = [args.precision, str(args.dx), which, str(args.dim)]
     warm = subprocess.run(base + ["2"] + tail, env=env, capture_output=True, text=True)  # the cache
     if warm.returncode != 0:
         sys.exit(f"instructions: {tree} does not run (exit {warm.returncode}):\n{warm.stderr[-3000:]}")
@@ -89,6 +95,9 @@ def main(argv=None):
     ap.add_argument("--long", type=int, default=120)
     ap.add_argument("--simulation", action="store_true",
                     help="a one-process Simulation instead of a one-rank DistributedSimulation")
+    ap.add_argument("--both-sides", action="store_true",
+                    help="a Simulation that evaluates each pair from both sides (half_pairs=False)")
+    ap.add_argument("--dim", type=int, default=2, choices=[2, 3])
     a = ap.parse_args(argv)
     if a.long <= a.short:
         ap.error(f"--long ({a.long}) must be larger than --short ({a.short})")
@@ -104,8 +113,9 @@ def main(argv=None):
             per_step[tree] = count(tree.resolve(), a, Path(tmp))
             print(f"{tree}: {per_step[tree] / 1e6:.4f} M instructions a step", flush=True)
     first = per_step[a.trees[0]]
-    print(f"\n2-D dam break dx={a.dx}, {a.precision}, "
-          f"{'Simulation' if a.simulation else 'DistributedSimulation on 1 rank'}, 1 thread, "
+    what = ("Simulation, pairs from both sides" if a.both_sides else
+            "Simulation" if a.simulation else "DistributedSimulation on 1 rank")
+    print(f"\n{a.dim}-D dam break dx={a.dx}, {a.precision}, {what}, 1 thread, "
           f"steps {a.short}..{a.long}")
     print("| tree | M instructions a step | against the first |\n|---|---|---|")
     for tree, v in per_step.items():

@@ -1,12 +1,13 @@
 """SPH smoothing kernels W(r, h) and their gradients, for 1-D, 2-D and 3-D
 (docs/equations.md, eqs. (2), (11)-(14)).
 
-Each kernel's shape is written once, as a plain function of q = r / h and a ``select``
-(``ti.select`` in Taichi, ``numpy.where`` in numpy): the Taichi form (``w``, ``grad_w``,
-``ti.func`` s of a kernel object built for one dimension, a compile-time choice of the solver)
-and the public numpy form (:func:`w`, :func:`grad_w`, for the pre-flight check and for users'
-plots) are made from the same source, and a branch is a select, so that one source serves one
-pair and a vector of pairs (SIMD lanes) alike. Both kernels have compact support ``2 h``.
+Each kernel's shape is written once, as its pieces: plain functions of q = r / h, each with the
+q below which it holds. The Taichi form (``w``, ``grad_w``, ``ti.func`` s of a kernel object
+built for one dimension, a compile-time choice of the solver) and the public numpy form
+(:func:`w`, :func:`grad_w`, for the pre-flight check and for users' plots) are made from the
+same pieces: one pair evaluates the piece that holds its q (a branch), a vector of pairs (SIMD
+lanes) and numpy evaluate all and select, with the same operations, so the same bits. Both
+kernels have compact support ``2 h``.
 """
 
 import math
@@ -44,48 +45,105 @@ def _ipow(x, k: ti.template()):
 
 # ---------------------------------------------------------------------- the shapes, written once
 # w_shape(q) = W h^d / sigma_d;  g_shape(q) = (dW/dr / r) h^(d+2) / sigma_d (the gradient is
-# g_shape sigma_d / h^(d+2) x_ij: no division by r in the inner branch)
+# g_shape sigma_d / h^(d+2) x_ij: no division by r in the inner branch). A shape is its pieces:
+# ((q_1, f_1), (q_2, f_2), ...), f_k on q_(k-1) <= q < q_k, zero beyond the last.
 
-def _cubic_w(q, dim: ti.template(), select: ti.template()):
-    """Cubic B-spline, eq. (2): 1 - 3/2 q^2 + 3/4 q^3 (q < 1), 1/4 (2 - q)^3 (q < 2), 0."""
+def _cubic_w_inner(q):
+    """Cubic B-spline, eq. (2), q < 1: 1 - 3/2 q^2 + 3/4 q^3."""
+    return 1.0 - 1.5 * q * q + 0.75 * q * q * q
+
+
+def _cubic_w_outer(q):
+    """Cubic B-spline, eq. (2), 1 <= q < 2: 1/4 (2 - q)^3."""
     t = 2.0 - q
-    return select(q < 1.0, 1.0 - 1.5 * q * q + 0.75 * q * q * q,
-                  select(q < 2.0, 0.25 * t * t * t, 0.0 * q))
+    return 0.25 * t * t * t
 
 
-def _cubic_g(q, dim: ti.template(), select: ti.template()):
-    """(dW/dq) / q of eq. (2), eq. (12): -3 + 9/4 q (q < 1), -3/4 (2 - q)^2 / q (q < 2), 0."""
+def _cubic_g_inner(q):
+    """(dW/dq) / q of eq. (2), eq. (12), q < 1: -3 + 9/4 q."""
+    return -3.0 + 2.25 * q
+
+
+def _cubic_g_outer(q):
+    """(dW/dq) / q of eq. (2), eq. (12), 1 <= q < 2: -3/4 (2 - q)^2 / q."""
     t = 2.0 - q
-    return select(q < 1.0, -3.0 + 2.25 * q, select(q < 2.0, -0.75 * t * t / q, 0.0 * q))
+    return -0.75 * t * t / q
 
 
-def _wendland_w(q, dim: ti.template(), select: ti.template()):
-    """Wendland C2, eq. (13): (1 - q/2)^4 (2 q + 1) (2-D, 3-D), (1 - q/2)^3 (3/2 q + 1) (1-D)."""
+def _wendland_w_1d(q):
+    """Wendland C2, eq. (13), 1-D: (1 - q/2)^3 (3/2 q + 1)."""
     t = 1.0 - 0.5 * q
-    val = 0.0 * q
-    if ti.static(dim == 1):
-        val = t * t * t * (1.5 * q + 1.0)
-    else:
-        val = t * t * t * t * (2.0 * q + 1.0)
-    return select(q < 2.0, val, 0.0 * q)
+    return t * t * t * (1.5 * q + 1.0)
 
 
-def _wendland_g(q, dim: ti.template(), select: ti.template()):
-    """(dW/dq) / q of eq. (13), eq. (14): -5 (1 - q/2)^3 (2-D, 3-D), -3 (1 - q/2)^2 (1-D)."""
+def _wendland_w(q):
+    """Wendland C2, eq. (13), 2-D and 3-D: (1 - q/2)^4 (2 q + 1)."""
     t = 1.0 - 0.5 * q
-    val = 0.0 * q
-    if ti.static(dim == 1):
-        val = -3.0 * t * t
+    return t * t * t * t * (2.0 * q + 1.0)
+
+
+def _wendland_g_1d(q):
+    """(dW/dq) / q of eq. (13), eq. (14), 1-D: -3 (1 - q/2)^2."""
+    t = 1.0 - 0.5 * q
+    return -3.0 * t * t
+
+
+def _wendland_g(q):
+    """(dW/dq) / q of eq. (13), eq. (14), 2-D and 3-D: -5 (1 - q/2)^3."""
+    t = 1.0 - 0.5 * q
+    return -5.0 * t * t * t
+
+
+def _pieces_selected(q, pieces: ti.template()):
+    """A shape at q by selects (every piece computed, the one that holds q kept: the form of a
+    lane of pairs, packed into SIMD instructions, and of numpy arrays)."""
+    out = 0.0 * q
+    for b, f in ti.static(pieces[::-1]):
+        out = ti.select(q < b, f(q), out)
+    return out
+
+
+@ti.func
+def _pieces_branched(q, pieces: ti.template()):
+    """A shape at one q by branches (only the piece that holds q computed: one pair at a time,
+    where a select would also compute the outer piece's division). The same operations as
+    :func:`_pieces_selected` on the piece taken: the same bits."""
+    out = 0.0 * q
+    if ti.static(len(pieces) == 1):
+        if q < pieces[0][0]:
+            out = pieces[0][1](q)
     else:
-        val = -5.0 * t * t * t
-    return select(q < 2.0, val, 0.0 * q)
+        ti.static_assert(len(pieces) == 2, "a kernel shape of one or two pieces")
+        if q < pieces[0][0]:
+            out = pieces[0][1](q)
+        elif q < pieces[1][0]:
+            out = pieces[1][1](q)
+    return out
 
 
-_SHAPES = (_cubic_w, _cubic_g, _wendland_w, _wendland_g)
-_TAICHI = {f: ti.func(f) for f in _SHAPES}
-# the shape functions re-bound for numpy (ti.static the identity; the caller passes numpy.where
-# as the select)
-_NUMPY = {f: numpy_form(f) for f in _SHAPES}
+def _is_lanes(x) -> bool:
+    """Whether a value inside a kernel is a lane vector (several pairs) rather than one scalar."""
+    from taichi.lang.expr import Expr
+
+    return isinstance(x, ti.Matrix) or (isinstance(x, Expr) and x.is_tensor())
+
+
+_PIECES = (_cubic_w_inner, _cubic_w_outer, _cubic_g_inner, _cubic_g_outer, _wendland_w_1d,
+           _wendland_w, _wendland_g_1d, _wendland_g)
+_TAICHI = {f: ti.func(f) for f in _PIECES + (_pieces_selected,)}
+# the pieces re-bound for numpy (ti.static the identity, ti.select numpy.where)
+_NUMPY = {f: numpy_form(f) for f in _PIECES + (_pieces_selected,)}
+_is_lanes._is_taichi_function = False
+
+
+def _shape(q, pieces):
+    """A shape at q (a scalar or lanes) inside a kernel: branches for one q, selects for lanes."""
+    if _is_lanes(q):
+        return _TAICHI[_pieces_selected](q, pieces)
+    return _pieces_branched(q, pieces)
+
+
+_shape._is_taichi_function = False
 
 
 @ti.data_oriented
@@ -97,28 +155,37 @@ class Kernel:
     name = ""
     support = SUPPORT  # in units of h
     sigmas = {}
-    shapes = ()  # (w_shape, g_shape)
     guard_origin = False  # the gradient zeroed at r <= 1e-12 h (a shape that divides by q)
+
+    @staticmethod
+    def shapes(dim: int) -> tuple:
+        """(w_shape, g_shape) for ``dim``, each as its pieces ((q_k, f_k), ...)."""
+        raise NotImplementedError
 
     def __init__(self, dim: int):
         if dim not in (1, 2, 3):
             raise bad("dim", dim, "1, 2 or 3")
         self.dim = dim
         self.sigma = self.sigmas[dim]
-        self._w_shape, self._g_shape = (_TAICHI[f] for f in self.shapes)
+        self._pieces = self.shapes(dim)
+        self._w_shape, self._g_shape = (tuple((b, _TAICHI[f]) for b, f in shape)
+                                        for shape in self._pieces)
+
+    def _numpy_shape(self, k: int, q):
+        return _NUMPY[_pieces_selected](q, tuple((b, _NUMPY[f]) for b, f in self._pieces[k]))
 
     @ti.func
     def w(self, r, h):
         """W(r, h) = sigma_d / h^d w_shape(r / h)."""
         inv_h = 1.0 / h  # folded at compile time when h is a constant (one radius)
-        return self._w_shape(r * inv_h, self.dim, ti.select) * self.sigma * _ipow(inv_h, self.dim)
+        return _shape(r * inv_h, self._w_shape) * self.sigma * _ipow(inv_h, self.dim)
 
     @ti.func
     def grad_w_parts(self, xs: ti.template(), r, h):
         """grad_i W(x_i - x_j, h) = (dW/dr / r) x_ij component by component (``xs``: a list of
         scalars, or of lane vectors), zero at r = 0."""
         inv_h = 1.0 / h
-        c = self._g_shape(r * inv_h, self.dim, ti.select) * self.sigma * _ipow(inv_h, self.dim + 2)
+        c = _shape(r * inv_h, self._g_shape) * self.sigma * _ipow(inv_h, self.dim + 2)
         ok = r > 1e-12 * h
         return ([ti.select(ok, c * xs[k], 0.0) for k in ti.static(range(self.dim))]
                 if ti.static(self.guard_origin) else [c * xs[k] for k in ti.static(range(self.dim))])
@@ -132,7 +199,7 @@ class Kernel:
         """:meth:`w` in numpy (float64)."""
         h = np.asarray(h, np.float64)
         q = np.asarray(r, np.float64) / h
-        return _NUMPY[self.shapes[0]](q, self.dim, np.where) * self.sigma / h ** self.dim
+        return self._numpy_shape(0, q) * self.sigma / h ** self.dim
 
     def grad_w_numpy(self, x, h):
         """:meth:`grad_w` in numpy for offsets ``x`` of shape (n, dim)."""
@@ -140,7 +207,7 @@ class Kernel:
         h = np.asarray(h, np.float64)
         r = np.linalg.norm(x, axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
-            c = _NUMPY[self.shapes[1]](r / h, self.dim, np.where) * self.sigma / h ** (self.dim + 2)
+            c = self._numpy_shape(1, r / h) * self.sigma / h ** (self.dim + 2)
         if self.guard_origin:
             c = np.where(r > 1e-12 * h, c, 0.0)
         return c[:, None] * x
@@ -154,8 +221,12 @@ class CubicSpline(Kernel):
 
     name = "cubic"
     sigmas = {1: 2.0 / 3.0, 2: 10.0 / (7.0 * math.pi), 3: 1.0 / math.pi}
-    shapes = (_cubic_w, _cubic_g)
     guard_origin = True
+
+    @staticmethod
+    def shapes(dim: int) -> tuple:
+        return (((1.0, _cubic_w_inner), (2.0, _cubic_w_outer)),
+                ((1.0, _cubic_g_inner), (2.0, _cubic_g_outer)))
 
 
 @ti.data_oriented
@@ -166,7 +237,12 @@ class WendlandC2(Kernel):
 
     name = "wendland"
     sigmas = {1: 5.0 / 8.0, 2: 7.0 / (4.0 * math.pi), 3: 21.0 / (16.0 * math.pi)}
-    shapes = (_wendland_w, _wendland_g)
+
+    @staticmethod
+    def shapes(dim: int) -> tuple:
+        if dim == 1:
+            return ((2.0, _wendland_w_1d),), ((2.0, _wendland_g_1d),)
+        return ((2.0, _wendland_w),), ((2.0, _wendland_g),)
 
 
 KERNELS = {"cubic": CubicSpline, "wendland": WendlandC2}

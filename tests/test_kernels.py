@@ -77,3 +77,57 @@ def test_square_lattice_shear_stability_under_pressure():
         out = lattice_stability(h_dx)
         assert out["d_max"] < 1e-12, (h_dx, out)
         assert abs(out["kappa"] - 1) < 0.01, out  # the lattice's gradient normalisation
+
+
+@pytest.mark.parametrize("name", ["cubic", "wendland"])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_one_pair_branches_equal_the_lanes_selects(name, dim):
+    """A kernel's shape is written once as its pieces: one pair takes the branch that holds its
+    q, a lane of pairs computes every piece and selects. The two must give the same bits (the
+    row pass and the SIMD lane pass are held bit-identical by them), and equal the numpy form;
+    q runs over both pieces, their joins at 1 and 2, the origin and beyond the support."""
+    import taichi as ti
+
+    L = 4
+    h = 0.83
+    q = np.concatenate([[0.0, 1e-14, 0.5, 1.0, 2.0, 2.5], np.linspace(0.0, 2.2, 222)])
+    q = np.concatenate([q, np.zeros((-len(q)) % L)])
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=(len(q), dim))
+    x = (u / np.linalg.norm(u, axis=1, keepdims=True)) * (q * h)[:, None]
+    n = len(q)
+    kern = kernels.make_kernel(name, dim)
+    xf = ti.Vector.field(dim, ti.f64, n)
+    xf.from_numpy(x)
+    out = {k: ti.field(ti.f64, (n, dim + 1)) for k in ("row", "lanes")}
+    lane = ti.types.vector(L, ti.f64)
+
+    @ti.kernel
+    def _eval():
+        for i in range(n):
+            r = xf[i].norm()
+            out["row"][i, 0] = kern.w(r, h)
+            g = kern.grad_w_parts([xf[i][k] for k in ti.static(range(dim))], r, h)
+            for k in ti.static(range(dim)):
+                out["row"][i, 1 + k] = g[k]
+        for b in range(n // L):
+            xs = [lane(0.0) for _ in ti.static(range(dim))]
+            rs = lane(0.0)
+            for l in ti.static(range(L)):
+                rs[l] = xf[b * L + l].norm()
+                for k in ti.static(range(dim)):
+                    xs[k][l] = xf[b * L + l][k]
+            wl = kern.w(rs, h)
+            gl = kern.grad_w_parts(xs, rs, h)
+            for l in ti.static(range(L)):
+                out["lanes"][b * L + l, 0] = wl[l]
+                for k in ti.static(range(dim)):
+                    out["lanes"][b * L + l, 1 + k] = gl[k][l]
+
+    _eval()
+    row, lanes = out["row"].to_numpy(), out["lanes"].to_numpy()
+    assert np.array_equal(row.view(np.int64), lanes.view(np.int64))
+    assert np.allclose(row[:, 0], kernels.w(np.linalg.norm(x, axis=1), h, dim, name),
+                       rtol=1e-13, atol=1e-13)
+    assert np.allclose(row[:, 1:], kernels.grad_w(x, h, dim, name), rtol=1e-12, atol=1e-12)
+    assert np.all(row[q >= 2.0] == 0.0) and np.any(row[:, 0] > 0)
