@@ -5,6 +5,7 @@ speed moves by up to 2x between timed runs; docs/performance.md).
 
     python benchmarks/instructions.py TREE [TREE ...] [--precision f64] [--dx 0.02]
         [--short 20] [--long 120] [--simulation] [--dim 2] [--both-sides]
+        [--kernel forces|pressure_and_walls]
 
 For each TREE (a directory holding ``taisph``: a ``git worktree`` of a commit) the dam break
 (``--dim`` 2 or 3) runs as a one-rank ``DistributedSimulation`` (``--simulation``: a
@@ -15,8 +16,11 @@ counted run compiles), then twice under ``valgrind --tool=cachegrind --cache-sim
 --smc-check=all``, for ``--short`` and ``--long`` steps. The instructions of the JIT-compiled
 kernels (cachegrind's ``???:???``: Taichi's code has no symbols) of the long run less the short
 one's, over the steps between, are the kernels' instructions a step (set-up, compilation and
-the first steps cancel). Prints them per tree and the ratio to the first tree. Needs valgrind
-(Debian's package); each tree takes some minutes.
+the first steps cancel). Prints them per tree and the ratio to the first tree. ``--kernel
+NAME`` (with ``--simulation`` or ``--both-sides``): after 3 steps, the solver's kernel NAME
+launched alone ``--short`` and ``--long`` times instead of the steps (instructions a launch:
+which pass a difference lies in). Needs valgrind (Debian's package); each tree takes some
+minutes.
 """
 import argparse
 import os
@@ -32,7 +36,7 @@ import sys
 sys.path.insert(0, sys.argv[1])
 import taisph
 n, prec, dx, which = int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5]
-dim = int(sys.argv[6])
+dim, kernel = int(sys.argv[6]), sys.argv[7]
 if which != "simulation":
     # (before the scene: MPI's start-up under valgrind aborts once the heap has grown,
     # "brk segment overflow")
@@ -44,8 +48,18 @@ elif which == "simulation":
     sim = taisph.Simulation(scene, arch="cpu", precision=prec)
 else:
     sim = DistributedSimulation(scene, arch="cpu", precision=prec)
-for _ in range(n):
-    sim.step()
+if kernel == "-":
+    for _ in range(n):
+        sim.step()
+else:
+    for _ in range(3):
+        sim.step()
+    ns, cut = sim.neighbors.search_range(sim.max_support), sim.max_support
+    launch = getattr(sim.solver, kernel)
+    for _ in range(n):
+        launch(ns, cut)
+    import taichi as ti
+    ti.sync()
 """
 
 
@@ -69,7 +83,7 @@ def count(tree: Path, args, work: Path) -> float:
     which = ("both-sides" if args.both_sides else "simulation" if args.simulation
              else "distributed")
     base = [sys.executable, str(script), str(tree)]
-    tail = [args.precision, str(args.dx), which, str(args.dim)]
+    tail = [args.precision, str(args.dx), which, str(args.dim), args.kernel or "-"]
     warm = subprocess.run(base + ["2"] + tail, env=env, capture_output=True, text=True)  # the cache
     if warm.returncode != 0:
         sys.exit(f"instructions: {tree} does not run (exit {warm.returncode}):\n{warm.stderr[-3000:]}")
@@ -98,7 +112,11 @@ def main(argv=None):
     ap.add_argument("--both-sides", action="store_true",
                     help="a Simulation that evaluates each pair from both sides (half_pairs=False)")
     ap.add_argument("--dim", type=int, default=2, choices=[2, 3])
+    ap.add_argument("--kernel", choices=["forces", "pressure_and_walls"], default=None,
+                    help="count one kernel's launches instead of the steps")
     a = ap.parse_args(argv)
+    if a.kernel and not (a.simulation or a.both_sides):
+        ap.error("--kernel needs --simulation or --both-sides (a Simulation's solver)")
     if a.long <= a.short:
         ap.error(f"--long ({a.long}) must be larger than --short ({a.short})")
     for tool in ("valgrind", "cg_annotate"):
@@ -107,17 +125,19 @@ def main(argv=None):
     for tree in a.trees:
         if not (tree / "taisph" / "__init__.py").is_file():
             ap.error(f"{tree} holds no taisph package (a worktree of a commit is expected)")
+    unit = f"launch of {a.kernel}" if a.kernel else "step"
     with tempfile.TemporaryDirectory() as tmp:
         per_step = {}
         for tree in a.trees:
             per_step[tree] = count(tree.resolve(), a, Path(tmp))
-            print(f"{tree}: {per_step[tree] / 1e6:.4f} M instructions a step", flush=True)
+            print(f"{tree}: {per_step[tree] / 1e6:.4f} M instructions a {unit}", flush=True)
     first = per_step[a.trees[0]]
     what = ("Simulation, pairs from both sides" if a.both_sides else
             "Simulation" if a.simulation else "DistributedSimulation on 1 rank")
+    counted = f"launches of {a.kernel}" if a.kernel else "steps"
     print(f"\n{a.dim}-D dam break dx={a.dx}, {a.precision}, {what}, 1 thread, "
-          f"steps {a.short}..{a.long}")
-    print("| tree | M instructions a step | against the first |\n|---|---|---|")
+          f"{counted} {a.short}..{a.long}")
+    print(f"| tree | M instructions a {unit} | against the first |\n|---|---|---|")
     for tree, v in per_step.items():
         print(f"| {tree} | {v / 1e6:.3f} | {v / first:.3f} |")
 
