@@ -3,7 +3,7 @@
 one sitting (the before/after table of a change that must not cost speed):
 
     python benchmarks/ab_rows.py TREE_BEFORE TREE_AFTER [--dim 2] [--steps 500] [--repeat 3]
-        [--only "f32 1 thread" ...] [--abba]
+        [--only "f32 1 thread" ...] [--abba]    (--only may be given more than once)
 
 Each TREE is a directory holding ``taisph`` and ``benchmarks/peers/run_peers.py`` (a ``git
 worktree`` of a commit); each row (f32/f64 on 1 thread, on all cores as Taichi threads, on
@@ -40,7 +40,7 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--ranks", type=int, default=os.cpu_count())
     ap.add_argument("--out", type=Path, default=None, help="JSON of every measurement")
-    ap.add_argument("--only", nargs="+", default=None, help="rows whose name holds one of these")
+    ap.add_argument("--only", nargs="+", action="extend", default=None, help="rows whose name holds one of these")
     ap.add_argument("--abba", action="store_true", help="each repeat forwards then backwards")
     a = ap.parse_args(argv)
     steps = a.steps or (500 if a.dim == 2 else 40)
