@@ -10,7 +10,8 @@ speed moves by up to 2x between timed runs; docs/performance.md).
 For each TREE (a directory holding ``taisph``: a ``git worktree`` of a commit) the dam break
 (``--dim`` 2 or 3) runs as a one-rank ``DistributedSimulation`` (``--simulation``: a
 ``Simulation``; with ``--both-sides`` one that evaluates each pair from both of its particles,
-``half_pairs=False``, the loop bodies of Taichi's threads run serially) with
+``half_pairs=False``: the pair evaluation of the 3-D rows on Taichi's threads, here on one
+thread; with ``--dim 3`` pass a ``--dx`` such as 0.1, the 2-D default is slow in 3-D) with
 ``TAISPH_THREADS=1``, first once natively to fill a private Taichi offline cache (so that neither
 counted run compiles), then twice under ``valgrind --tool=cachegrind --cache-sim=no
 --smc-check=all``, for ``--short`` and ``--long`` steps. The instructions of the JIT-compiled
@@ -37,7 +38,7 @@ sys.path.insert(0, sys.argv[1])
 import taisph
 n, prec, dx, which = int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5]
 dim, kernel = int(sys.argv[6]), sys.argv[7]
-if which != "simulation":
+if which == "distributed":
     # (before the scene: MPI's start-up under valgrind aborts once the heap has grown,
     # "brk segment overflow")
     from taisph.parallel.driver import DistributedSimulation

@@ -5,9 +5,10 @@ Each kernel's shape is written once, as its pieces: plain functions of q = r / h
 q below which it holds. The Taichi form (``w``, ``grad_w``, ``ti.func`` s of a kernel object
 built for one dimension, a compile-time choice of the solver) and the public numpy form
 (:func:`w`, :func:`grad_w`, for the pre-flight check and for users' plots) are made from the
-same pieces: one pair evaluates the piece that holds its q (a branch), a vector of pairs (SIMD
-lanes) and numpy evaluate all and select, with the same operations, so the same bits. Both
-kernels have compact support ``2 h``.
+same pieces: one pair evaluates the piece that holds its q (a branch); a vector of pairs (SIMD
+lanes) evaluates every piece and selects, with the same operations on the piece kept (the same
+bits as one pair), and so does numpy on arrays (equal to rounding: it forms q and 1/h^d in its
+own order). Both kernels have compact support ``2 h``.
 """
 
 import math
@@ -133,7 +134,6 @@ _PIECES = (_cubic_w_inner, _cubic_w_outer, _cubic_g_inner, _cubic_g_outer, _wend
 _TAICHI = {f: ti.func(f) for f in _PIECES + (_pieces_selected,)}
 # the pieces re-bound for numpy (ti.static the identity, ti.select numpy.where)
 _NUMPY = {f: numpy_form(f) for f in _PIECES + (_pieces_selected,)}
-_is_lanes._is_taichi_function = False
 
 
 def _shape(q, pieces):
@@ -148,7 +148,7 @@ _shape._is_taichi_function = False
 
 @ti.data_oriented
 class Kernel:
-    """A smoothing kernel for one dimension, made from its two shape functions: ``w(r, h)``,
+    """A smoothing kernel for one dimension, made from its two shapes' pieces: ``w(r, h)``,
     ``grad_w(x_ij, r, h)`` (Taichi vectors) and ``grad_w_parts(xs, r, h)`` (components as a
     list: one pair or a lane of pairs) in Taichi; :meth:`w_numpy`, :meth:`grad_w_numpy` in numpy."""
 
@@ -258,7 +258,7 @@ def make_kernel(name: str, dim: int):
 
 
 def w(r, h, dim: int = 2, kind: str = "cubic"):
-    """W(r, h) in numpy (float64), from the same shape function as the solver's Taichi kernel:
+    """W(r, h) in numpy (float64), from the same pieces as the solver's Taichi kernel:
     ``taisph.kernels.w(np.linspace(0, 2, 50), h=1.0, dim=2)``. ``r`` and ``h``: arrays or
     scalars that broadcast. No Taichi runtime needed."""
     return make_kernel(kind, dim).w_numpy(r, h)
@@ -266,7 +266,7 @@ def w(r, h, dim: int = 2, kind: str = "cubic"):
 
 def grad_w(x, h, dim: int = 2, kind: str = "cubic"):
     """grad_i W(x_ij, h) in numpy for offsets ``x`` = x_i - x_j of shape (n, dim) (float64),
-    from the same shape function as the solver's Taichi kernel; zero at x = 0."""
+    from the same pieces as the solver's Taichi kernel; zero at x = 0."""
     return make_kernel(kind, dim).grad_w_numpy(x, h)
 
 
