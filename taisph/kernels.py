@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import taichi as ti
+from taichi.lang.expr import Expr
 
 from .errors import bad
 from .physics.numpy_form import numpy_form
@@ -109,23 +110,19 @@ def _pieces_branched(q, pieces: ti.template()):
     """A shape at one q by branches (only the piece that holds q computed: one pair at a time,
     where a select would also compute the outer piece's division). The same operations as
     :func:`_pieces_selected` on the piece taken: the same bits."""
+    ti.static_assert(len(pieces) in (1, 2), "a kernel shape of one or two pieces")
     out = 0.0 * q
-    if ti.static(len(pieces) == 1):
-        if q < pieces[0][0]:
-            out = pieces[0][1](q)
+    if q < pieces[0][0]:
+        out = pieces[0][1](q)
     else:
-        ti.static_assert(len(pieces) == 2, "a kernel shape of one or two pieces")
-        if q < pieces[0][0]:
-            out = pieces[0][1](q)
-        elif q < pieces[1][0]:
-            out = pieces[1][1](q)
+        if ti.static(len(pieces) == 2):
+            if q < pieces[1][0]:
+                out = pieces[1][1](q)
     return out
 
 
 def _is_lanes(x) -> bool:
     """Whether a value inside a kernel is a lane vector (several pairs) rather than one scalar."""
-    from taichi.lang.expr import Expr
-
     return isinstance(x, ti.Matrix) or (isinstance(x, Expr) and x.is_tensor())
 
 
@@ -167,12 +164,10 @@ class Kernel:
             raise bad("dim", dim, "1, 2 or 3")
         self.dim = dim
         self.sigma = self.sigmas[dim]
-        self._pieces = self.shapes(dim)
-        self._w_shape, self._g_shape = (tuple((b, _TAICHI[f]) for b, f in shape)
-                                        for shape in self._pieces)
-
-    def _numpy_shape(self, k: int, q):
-        return _NUMPY[_pieces_selected](q, tuple((b, _NUMPY[f]) for b, f in self._pieces[k]))
+        # each shape's pieces in their Taichi and their numpy form
+        (self._w_shape, self._g_shape), (self._w_numpy, self._g_numpy) = (
+            [tuple((b, form[f]) for b, f in shape) for shape in self.shapes(dim)]
+            for form in (_TAICHI, _NUMPY))
 
     @ti.func
     def w(self, r, h):
@@ -199,7 +194,7 @@ class Kernel:
         """:meth:`w` in numpy (float64)."""
         h = np.asarray(h, np.float64)
         q = np.asarray(r, np.float64) / h
-        return self._numpy_shape(0, q) * self.sigma / h ** self.dim
+        return _NUMPY[_pieces_selected](q, self._w_numpy) * self.sigma / h ** self.dim
 
     def grad_w_numpy(self, x, h):
         """:meth:`grad_w` in numpy for offsets ``x`` of shape (n, dim)."""
@@ -207,7 +202,7 @@ class Kernel:
         h = np.asarray(h, np.float64)
         r = np.linalg.norm(x, axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
-            c = self._numpy_shape(1, r / h) * self.sigma / h ** (self.dim + 2)
+            c = _NUMPY[_pieces_selected](r / h, self._g_numpy) * self.sigma / h ** (self.dim + 2)
         if self.guard_origin:
             c = np.where(r > 1e-12 * h, c, 0.0)
         return c[:, None] * x

@@ -99,17 +99,11 @@ def test_one_pair_branches_equal_the_lanes_selects(name, dim):
     kern = kernels.make_kernel(name, dim)
     xf = ti.Vector.field(dim, ti.f64, n)
     xf.from_numpy(x)
-    out = {k: ti.field(ti.f64, (n, dim + 1)) for k in ("row", "lanes")}
+    out = ti.field(ti.f64, (n, dim + 1))
     lane = ti.types.vector(L, ti.f64)
 
     @ti.kernel
-    def _eval():
-        for i in range(n):
-            r = xf[i].norm()
-            out["row"][i, 0] = kern.w(r, h)
-            g = kern.grad_w_parts([xf[i][k] for k in ti.static(range(dim))], r, h)
-            for k in ti.static(range(dim)):
-                out["row"][i, 1 + k] = g[k]
+    def _eval_lanes():
         for b in range(n // L):
             xs = [lane(0.0) for _ in ti.static(range(dim))]
             rs = lane(0.0)
@@ -120,12 +114,14 @@ def test_one_pair_branches_equal_the_lanes_selects(name, dim):
             wl = kern.w(rs, h)
             gl = kern.grad_w_parts(xs, rs, h)
             for l in ti.static(range(L)):
-                out["lanes"][b * L + l, 0] = wl[l]
+                out[b * L + l, 0] = wl[l]
                 for k in ti.static(range(dim)):
-                    out["lanes"][b * L + l, 1 + k] = gl[k][l]
+                    out[b * L + l, 1 + k] = gl[k][l]
 
-    _eval()
-    row, lanes = out["row"].to_numpy(), out["lanes"].to_numpy()
+    _eval_lanes()
+    lanes = out.to_numpy()
+    w_row, g_row = kernels.evaluate(name, dim, x, h)  # one pair a loop iteration
+    row = np.column_stack([w_row, g_row])
     assert np.array_equal(row.view(np.int64), lanes.view(np.int64))
     assert np.allclose(row[:, 0], kernels.w(np.linalg.norm(x, axis=1), h, dim, name),
                        rtol=1e-13, atol=1e-13)
