@@ -75,16 +75,23 @@ def jit_instructions(out_file: Path) -> int:
     raise RuntimeError(f"no ???:??? line in cg_annotate {out_file}")
 
 
+# what the counted run is, by its name in STEPPER
+MODES = {"distributed": "DistributedSimulation on 1 rank", "simulation": "Simulation",
+         "both-sides": "Simulation, pairs from both sides"}
+
+
+def mode(args) -> str:
+    return "both-sides" if args.both_sides else "simulation" if args.simulation else "distributed"
+
+
 def count(tree: Path, args, work: Path) -> float:
     script = work / "stepper.py"
     script.write_text(STEPPER)
     key = abs(hash(str(tree)))  # the tree's own cache and counts in the shared directory
     env = dict(os.environ, TAISPH_THREADS="1", OMP_NUM_THREADS="1",
                TI_OFFLINE_CACHE_FILE_PATH=str(work / f"cache-{key}"))
-    which = ("both-sides" if args.both_sides else "simulation" if args.simulation
-             else "distributed")
     base = [sys.executable, str(script), str(tree)]
-    tail = [args.precision, str(args.dx), which, str(args.dim), args.kernel or "-"]
+    tail = [args.precision, str(args.dx), mode(args), str(args.dim), args.kernel or "-"]
     warm = subprocess.run(base + ["2"] + tail, env=env, capture_output=True, text=True)  # the cache
     if warm.returncode != 0:
         sys.exit(f"instructions: {tree} does not run (exit {warm.returncode}):\n{warm.stderr[-3000:]}")
@@ -133,10 +140,8 @@ def main(argv=None):
             per_step[tree] = count(tree.resolve(), a, Path(tmp))
             print(f"{tree}: {per_step[tree] / 1e6:.4f} M instructions a {unit}", flush=True)
     first = per_step[a.trees[0]]
-    what = ("Simulation, pairs from both sides" if a.both_sides else
-            "Simulation" if a.simulation else "DistributedSimulation on 1 rank")
     counted = f"launches of {a.kernel}" if a.kernel else "steps"
-    print(f"\n{a.dim}-D dam break dx={a.dx}, {a.precision}, {what}, 1 thread, "
+    print(f"\n{a.dim}-D dam break dx={a.dx}, {a.precision}, {MODES[mode(a)]}, 1 thread, "
           f"{counted} {a.short}..{a.long}")
     print(f"| tree | M instructions a {unit} | against the first |\n|---|---|---|")
     for tree, v in per_step.items():
