@@ -2,10 +2,11 @@
 
 Shows: density, velocity, pressure and internal energy at t = 0.2 beside the exact solution
 (sod_rho.png, sod_u.png, sod_p.png, sod_e.png), and the particle radii growing into the
-rarefied gas; prints the density L1 error on [-0.5, 0.5]. Equal-mass particles in a periodic
-doubled tube (see taisph.scenes.sod_shock_tube).
+rarefied gas; prints the density L1 error on [-0.5, 0.5]. A periodic doubled tube, each half a
+lattice, the right 4.98 times coarser (one spacing once the waves have passed, so the masses
+differ by 1.6; see taisph.scenes.sod_shock_tube).
 Reference: Sod (1978), J. Comput. Phys. 27, 1-31; exact solution after Toro (2009), ch. 4.
-Runtime (2 shared, loaded CPU cores, f64): full ~6 s (450 particles, 382 steps); --smoke ~5 s.
+Runtime (2 shared, loaded CPU cores, f64): full ~6 s (450 particles, 357 steps); --smoke ~5 s.
 """
 import numpy as np
 

@@ -42,6 +42,7 @@ def test_every_new_scene_is_listed(capsys):
     ("taylor_green", dict(n=3), "n"), ("taylor_green", dict(re=-1), "re"),
     ("poiseuille", dict(nu=0), "nu"), ("poiseuille", dict(ny=2.5), "ny"),
     ("sod_shock_tube", dict(gamma=1.0), "gamma"), ("sod_shock_tube", dict(n=4), "n"),
+    ("sod_shock_tube", dict(spacing_ratio=0.5), "spacing_ratio"),
     ("elliptical_drop", dict(dx=0.6), "dx"), ("elliptical_drop", dict(c0=-1), "c0"),
     ("mixed_radius_rest", dict(dx=0.03), "dx"), ("mixed_radius_rest", dict(dim=1), "dim"),
     ("drop_impact", dict(dim=1), "dim"), ("drop_impact", dict(gap=0.0), "gap"),
@@ -152,8 +153,11 @@ def test_poiseuille_centreline_vs_series():
 def test_sod_shock_tube_vs_exact():
     scene = taisph.scenes.sod_shock_tube(n=200)
     sim, snap, _ = run(scene)
-    assert set(sim.fields) >= {"e", "de", "rad"} and not {"drho", "m", "vw"} & set(sim.fields)
-    assert not sim.layout.m_field and sim.layout.rad_field  # equal mass, variable radius
+    assert set(sim.fields) >= {"e", "de", "rad", "m"} and not {"drho", "vw"} & set(sim.fields)
+    assert sim.layout.m_field and sim.layout.rad_field  # two masses, variable radius
+    one_mass = taisph.Simulation(taisph.scenes.sod_shock_tube(n=32, spacing_ratio=8.0))
+    assert not one_mass.layout.m_field and one_mass.layout.rad_field  # a mass is a constant
+    one_mass.close()
     x = snap["x"][:, 0]
     c = np.abs(x) < 0.5
     ex = reference.sod_exact(x[c], sim.t)

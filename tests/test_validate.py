@@ -38,10 +38,13 @@ QUICK_BOUNDS = {
                            "p1_peak_err": 1.2, "p3_peak_err": 1.5, "front_arrival": 3.0},
     "taylor_green": {"u_l2": 0.05, "u_linf": 0.1, "decay_rate_err": 0.1},
     "poiseuille": {"v_l2": 0.03, "v_linf": 0.05, "v_peak_err": 0.05},
-    # measured (h = dx, alpha_Pi = beta_Pi = 0.5): rho 0.0066, u 0.020, p 0.0068, shock 0.00045,
-    # contact 0.0032, drift 7.6e-6; the former defaults gave 0.0104, 0.048, 0.0118, 0.0023, 0.0032
-    "sod": {"rho_l1": 0.0075, "u_l1": 0.025, "p_l1": 0.008, "shock_err": 0.002, "contact_err": 0.004,
-            "energy_drift": 1e-5},
+    # measured (h = dx, alpha_Pi = beta_Pi = 0.5, the spacings matched in the star region):
+    # rho 0.0064, u 0.0174, p 0.0056, shock 0.0020, contact 0.0081 (the density's crossing: with
+    # the masses' jump it lies half a spacing off), interface 0.00076, drift 4.2e-6; with one mass
+    # (`equal_mass`) 0.0066, 0.0200, 0.0068, 0.00045, 0.0032, 0.0027, 7.6e-6; the defaults before
+    # issue 15 gave 0.0104, 0.048, 0.0118, 0.0023, 0.0032 (one mass, h = 1.2 dx, alpha_Pi 1, beta_Pi 2)
+    "sod": {"rho_l1": 0.0070, "u_l1": 0.019, "p_l1": 0.0062, "shock_err": 0.0023, "contact_err": 0.009,
+            "interface_err": 0.0009, "energy_drift": 5e-6},
     # h = 1.693 dx (DROP_ALPHA, eq. (65)): measured a_err 0.0078, b_err 0.0119, area_err 0.0041,
     # b_extent_err 0.0125 (h = 1.128 dx before: a_err 0.153, b_err 0.0030, area_err 0.157)
     "elliptical_drop": {"a_err": 0.0095, "b_err": 0.014, "axes_err": 0.014, "area_err": 0.006,
@@ -201,13 +204,15 @@ OLD_SCHEME_FAILS = {
     ("mixed_radius_rest", "sharp"): ("v_max", "drift_p95_dx", "drift_dx"),
     ("mixed_radius_rest_4", "sharp"): ("v_max", "drift_p95_dx", "drift_dx"),
     ("elliptical_drop", "narrow_kernel"): ("a_err", "area_err", "axes_err"),
+    ("sod", "equal_mass"): ("u_l1", "p_l1", "interface_err"),
 }
 
 
 @pytest.mark.parametrize("name,variant", list(OLD_SCHEME_FAILS), ids=lambda v: str(v))
 def test_quick_bounds_fail_without_the_fix(name, variant):
     """The quick bounds discriminate: the variant that undoes a case's fix (the plain kernel
-    gradient; the sharp, uncorrected radius jump; the drop's former narrow kernel) runs and
+    gradient; the sharp, uncorrected radius jump; the drop's former narrow kernel; Sod's one
+    mass, its thin half 8 times coarser) runs and
     breaks the bounds the default meets."""
     row, plot = run_one(CASES[name], "coarse", quick=True, precision="f64", variant=variant)
     assert row["status"] == "ok" and row["variant"] == variant, row["status"]

@@ -95,13 +95,14 @@ class Case:
         kw.update(extra)
         if "dim" in params:
             kw.setdefault("dim", self.dim)
-        kw.update(self.resolution_kwargs(params, dx))
+        kw.update(self.resolution_kwargs(params, dx, kw))
         if kernel is not None:
             kw["kernel"] = kernel
         return scenes.get(self.scene, **kw)
 
-    def resolution_kwargs(self, params: dict, dx: float) -> dict:
-        """Map a spacing onto the scene's own resolution keyword (dx, or a particle count)."""
+    def resolution_kwargs(self, params: dict, dx: float, keywords: dict | None = None) -> dict:
+        """Map a spacing onto the scene's own resolution keyword (dx, or a particle count);
+        ``keywords``: the scene keywords chosen so far (a variant's)."""
         if "dx" in params:
             return {"dx": dx}
         for key in ("n", "ny", "nx", "n_side", "resolution", "n_particles"):
@@ -560,7 +561,8 @@ class Sod(Case):
     name = "sod"
     scene = "sod_shock_tube"
     dim = 1
-    resolutions = {"coarse": 1 / 200, "medium": 1 / 400, "fine": 1 / 800}
+    # the tube's mean spacing 2 L / N: N = 225 / 450 / 900 particles for any spacing_ratio
+    resolutions = {"coarse": 2 / 225, "medium": 2 / 450, "fine": 2 / 900}
     t_end = 0.2
     quick_t_end = 0.2
     primary = "rho_l1"
@@ -569,6 +571,8 @@ class Sod(Case):
                "u_l1": "mean |u - u_exact|", "p_l1": "mean |p - p_exact|",
                "shock_err": "|x_shock - exact|, shock where p crosses (p* + p_R)/2",
                "contact_err": "|x_contact - exact|, where rho crosses (rho*_L + rho*_R)/2",
+               "interface_err": "|x_interface - exact contact|, x_interface midway between the "
+                                "last left-state and the first right-state particle",
                "energy_drift": "|E(t) - E(0)| / E(0), E = sum m (e + v^2/2)"}
     reference = "exact Riemann solution (Toro 2009, ch. 4)"
     x_label, y_label = "x", "rho"
@@ -580,7 +584,27 @@ class Sod(Case):
                               "eq. (64), alpha_u 0.1"),
         "harmonic_h": Variant({"h_pairing": "harmonic"},
                               "the harmonic mean of h_i, h_j for the pair (eq. (59))"),
+        "equal_mass": Variant({"spacing_ratio": 8.0}, "every particle of one mass, the right half "
+                              "8 times coarser (the classic set-up, the former default); the same "
+                              "particle count"),
+        "spacing_2": Variant({"spacing_ratio": 2.0}, "the right half only twice as coarse as the "
+                             "left (4 times lighter particles): a narrower shock, but the first "
+                             "light particle at the contact is squeezed and halves the time step"),
     }
+
+    def resolution_kwargs(self, params: dict, dx: float, keywords: dict | None = None) -> dict:
+        """N = 2 L / dx particles for any ``spacing_ratio`` r (the scene's own by default): n =
+        N / (1 + 1 / r) of them in the dense half."""
+        from ..scenes.gas import sod_spacing_ratio
+
+        kw = {k: v for k, v in params.items() if k in ("rho_left", "p_left", "rho_right", "p_right",
+                                                          "gamma", "half_length")}
+        kw.update({k: v for k, v in (keywords or {}).items() if k in kw or k == "spacing_ratio"})
+        ratio = kw.pop("spacing_ratio", None)
+        length = 2.0 * float(kw.pop("half_length"))
+        if ratio is None:
+            ratio = sod_spacing_ratio(**kw)
+        return {"n": max(16, int(round(length / dx / (1 + 1 / float(ratio)))))}
 
     def observe(self, sim):
         s = sim.snapshot()
@@ -624,6 +648,11 @@ class Sod(Case):
         csearch = search & (x > tail)
         out["contact_err"] = abs(_last_crossing(x[csearch], rho[csearch],
                                                 0.5 * (st.rho_left + st.rho_right)) - ex["contact"])
+        # the Lagrangian interface: where the particles that started left meet those that started
+        # right (with unequal masses the density's crossing lies up to half a spacing from it)
+        xl, sl = s["x"][:, 0], s0["x"][:, 0] < x0  # snapshots are in id order
+        near = np.abs(xl - ex["contact"]) < 0.1
+        out["interface_err"] = abs(0.5 * (xl[near & sl].max() + xl[near & ~sl].min()) - ex["contact"])
         e0, e1 = samples[0]["energy"], samples[-1]["energy"]
         out["energy_drift"] = abs(e1 - e0) / abs(e0)
         xx = np.linspace(lo, hi, 400)
