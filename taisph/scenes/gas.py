@@ -55,10 +55,11 @@ def sod_shock_tube(*, dim: int = 1, n: int = 375, rho_left: float = 1.0, p_left:
     and a weaker viscosity (``av_alpha`` = ``av_beta`` = 0.5) lowered the L1 errors of the former
     h = 1.2 dx with alpha_Pi = 1, beta_Pi = 2 by 37-62 % (rho), 52-74 % (u) and 42-68 % (p) with
     equal masses over n = 200, 400, 800 (rho 0.0034 against 0.0062 at n = 400), converging at
-    order ~1. There, at n = 400: ``alpha`` = 1.6 breaks down (rho L1 0.018), 1.9 and 2.1 are 10-12 % worse in rho
-    than 2.0, 1.8 and 2.2 30-50 %. ``av_form`` = "signal" (eq. (63)) and Price's (2008)
-    artificial conductivity (``conduction`` = alpha_u > 0, eq. (64)) are there to compare: both
-    measured no better here (the conduction smears the contact: rho L1 0.0047 at alpha_u = 1).
+    order ~1. There, at n = 400: ``alpha`` = 1.6 breaks down (rho L1 0.018), 1.9 and 2.1 are
+    10-12 % worse in rho than 2.0, 1.8 and 2.2 30-50 %. ``av_form`` = "signal" (eq. (63)) and
+    Price's (2008) artificial conductivity (``conduction`` = alpha_u > 0, eq. (64)) are there to
+    compare: both measured no better here (the conduction smears the contact: rho L1 0.0047 at
+    alpha_u = 1).
     """
     if dim != 1 or isinstance(dim, bool):
         raise bad("dim", dim, "1 (the shock tube is 1-D)")

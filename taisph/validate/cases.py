@@ -652,7 +652,8 @@ class Sod(Case):
         # right (with unequal masses the density's crossing lies up to half a spacing from it)
         xl, sl = s["x"][:, 0], s0["x"][:, 0] < x0  # snapshots are in id order
         near = np.abs(xl - ex["contact"]) < 0.1
-        out["interface_err"] = abs(0.5 * (xl[near & sl].max() + xl[near & ~sl].min()) - ex["contact"])
+        out["interface_err"] = (abs(0.5 * (xl[near & sl].max() + xl[near & ~sl].min()) - ex["contact"])
+                                if (near & sl).any() and (near & ~sl).any() else float("nan"))
         e0, e1 = samples[0]["energy"], samples[-1]["energy"]
         out["energy_drift"] = abs(e1 - e0) / abs(e0)
         xx = np.linspace(lo, hi, 400)
