@@ -11,9 +11,12 @@ import sys, json
 from taisph.validate import CASES, run_one
 c = CASES["elliptical_drop"]
 for spec in sys.argv[1:]:
-    res, ov = spec.split(":", 1)
-    ov = json.loads(ov)
+    res, _, ov = spec.partition(":")
+    ov = json.loads(ov or "{}")
     r, p = run_one(c, res, precision="f64", scene_overrides=ov)
+    if r["status"] != "ok":
+        print(res, ov, r["status"], flush=True)
+        continue
     a_s = p["a"][-1] / p["a_end"] - 1
     b_s = p["b"][-1] / p["b_end"] - 1
     print(res, ov, "a %+.5f b %+.5f area %.5f steps %d" % (a_s, b_s, r["area_err"], r["steps"]), flush=True)

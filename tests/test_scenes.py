@@ -43,6 +43,9 @@ def test_every_new_scene_is_listed(capsys):
     ("poiseuille", dict(nu=0), "nu"), ("poiseuille", dict(ny=2.5), "ny"),
     ("sod_shock_tube", dict(gamma=1.0), "gamma"), ("sod_shock_tube", dict(n=4), "n"),
     ("sod_shock_tube", dict(spacing_ratio=0.5), "spacing_ratio"),
+    ("sod_shock_tube", dict(spacing_ratio=float("nan")), "spacing_ratio"),
+    ("sod_shock_tube", dict(spacing_ratio=True), "spacing_ratio"),
+    ("sod_shock_tube", dict(n=100, spacing_ratio=101), "spacing_ratio"),
     ("elliptical_drop", dict(dx=0.6), "dx"), ("elliptical_drop", dict(c0=-1), "c0"),
     ("mixed_radius_rest", dict(dx=0.03), "dx"), ("mixed_radius_rest", dict(dim=1), "dim"),
     ("drop_impact", dict(dim=1), "dim"), ("drop_impact", dict(gap=0.0), "gap"),
@@ -164,12 +167,13 @@ def test_sod_shock_tube_vs_exact():
     dxi = snap["m"][c] / snap["rho"][c]
     l1 = np.sum(np.abs(snap["rho"][c] - ex["rho"]) * dxi)  # integral over [-0.5, 0.5]
     assert l1 < 0.012, l1
-    plateau = (x > 0.05) & (x < 0.12)  # between contact and shock
+    plateau = (x > 0.05) & (x < 0.12)  # the left star state: the rarefaction's tail to the contact
     assert snap["p"][plateau].mean() == pytest.approx(ex["p_star"], rel=0.03)
     assert snap["v"][plateau, 0].mean() == pytest.approx(ex["u_star"], rel=0.03)
-    # radii followed the density (eq. 8): the shocked gas has smaller particles than ahead of it
-    ahead = (x > 0.4) & (x < 0.5)
-    assert snap["rad"][plateau].mean() < 0.6 * snap["rad"][ahead].mean()
+    # radii followed the density (eq. 8): the plateau's particles started left (rad = dx_L / 2 =
+    # 1 / (2 n)) and grew by rho_L / rho*_L = 2.35 in the rarefaction
+    grown = snap["rad"][plateau] / (0.5 / 200)
+    assert grown.mean() == pytest.approx(1.0 / ex["star"].rho_left, rel=0.03)
 
 
 def test_elliptical_drop_semi_axis():

@@ -40,11 +40,11 @@ QUICK_BOUNDS = {
     "poiseuille": {"v_l2": 0.03, "v_linf": 0.05, "v_peak_err": 0.05},
     # measured (h = dx, alpha_Pi = beta_Pi = 0.5, the spacings matched in the star region):
     # rho 0.0064, u 0.0174, p 0.0056, shock 0.0020, contact 0.0081 (the density's crossing: with
-    # the masses' jump it lies half a spacing off), interface 0.00076, drift 4.2e-6; with one mass
-    # (`equal_mass`) 0.0066, 0.0200, 0.0068, 0.00045, 0.0032, 0.0027, 7.6e-6; the defaults before
+    # the masses' jump it lies half a spacing off), interface 0.00225, drift 4.2e-6; with one mass
+    # (`equal_mass`) 0.0066, 0.0200, 0.0068, 0.00045, 0.0032, 0.00189, 7.6e-6; the defaults before
     # issue 15 gave 0.0104, 0.048, 0.0118, 0.0023, 0.0032 (one mass, h = 1.2 dx, alpha_Pi 1, beta_Pi 2)
     "sod": {"rho_l1": 0.0070, "u_l1": 0.019, "p_l1": 0.0062, "shock_err": 0.0023, "contact_err": 0.009,
-            "interface_err": 0.0009, "energy_drift": 5e-6},
+            "interface_err": 0.0026, "energy_drift": 5e-6},
     # h = 1.693 dx (DROP_ALPHA, eq. (65)): measured a_err 0.0078, b_err 0.0119, area_err 0.0041,
     # b_extent_err 0.0125 (h = 1.128 dx before: a_err 0.153, b_err 0.0030, area_err 0.157)
     "elliptical_drop": {"a_err": 0.0095, "b_err": 0.014, "axes_err": 0.014, "area_err": 0.006,
@@ -189,6 +189,9 @@ def test_validate_command_writes_table_and_files(tmp_path, capsys):
     (["validate", "sod:no_such_variant"], "variant='sod:no_such_variant'"),
     (["validate", "no_such_case:default"], "case='no_such_case'"),
     (["validate", ":conduction"], "case=':conduction'"),
+    (["validate", "sod", "--set", "spacing_ratio=0"], "spacing_ratio=0"),
+    (["validate", "sod", "--set", "half_length=x"], "half_length='x'"),
+    (["validate", "sod", "--set", "p_right=-1"], "p_right=-1"),
 ])
 def test_validate_bad_arguments(tmp_path, capsys, argv, needle):
     rc = main(argv + ["--out", str(tmp_path / "x"), "--quiet"])
@@ -204,7 +207,7 @@ OLD_SCHEME_FAILS = {
     ("mixed_radius_rest", "sharp"): ("v_max", "drift_p95_dx", "drift_dx"),
     ("mixed_radius_rest_4", "sharp"): ("v_max", "drift_p95_dx", "drift_dx"),
     ("elliptical_drop", "narrow_kernel"): ("a_err", "area_err", "axes_err"),
-    ("sod", "equal_mass"): ("u_l1", "p_l1", "interface_err"),
+    ("sod", "equal_mass"): ("u_l1", "p_l1", "energy_drift"),
 }
 
 

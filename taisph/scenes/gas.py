@@ -8,6 +8,7 @@ import numpy as np
 from .. import references
 from ..errors import bad
 from ..scene import Scene
+from ..values import is_number
 
 
 def sod_spacing_ratio(*, rho_left: float = 1.0, p_left: float = 1.0, rho_right: float = 0.125,
@@ -15,7 +16,14 @@ def sod_spacing_ratio(*, rho_left: float = 1.0, p_left: float = 1.0, rho_right: 
     """The thin half's lattice spacing over the dense half's that makes the two equal once the
     waves have passed (in the star region, Toro 2009 ch. 4): each spacing grows by rho / rho*
     of its side, so the ratio is (rho_dense / rho*_dense) / (rho_thin / rho*_thin), 4.98 for
-    Sod's states (at least 1)."""
+    Sod's states. At least 1: where the shock runs into the dense half (its pressure the lower)
+    the ratio would be below 1, and 1 (one spacing) is taken."""
+    for name, v in (("rho_left", rho_left), ("p_left", p_left), ("rho_right", rho_right),
+                    ("p_right", p_right)):
+        if not (is_number(v) and math.isfinite(v) and v > 0):
+            raise bad(name, v, "a positive, finite number")
+    if not (is_number(gamma) and math.isfinite(gamma) and gamma > 1):
+        raise bad("gamma", gamma, "> 1 for an ideal gas")
     star = references.riemann_star(references.GasState(float(rho_left), 0.0, float(p_left)),
                                    references.GasState(float(rho_right), 0.0, float(p_right)),
                                    float(gamma))
@@ -41,10 +49,11 @@ def sod_shock_tube(*, dim: int = 1, n: int = 375, rho_left: float = 1.0, p_left:
     ``spacing_ratio`` None, the default, is :func:`sod_spacing_ratio`: the ratio at which both
     halves have one spacing once the waves have passed them (4.98 for these states; the masses
     differ by 1.6), so the contact parts two lattices of one spacing. ``spacing_ratio`` =
-    rho_dense / rho_thin (8 here) gives every particle one mass, the classic set-up: its thin half
-    is 8 times coarser, and the shock that runs into it is as wide as its spacing. At the
-    default 450 particles, t = 0.2: L1 rho 0.0032, u 0.0086, p 0.0028 against equal masses'
-    0.0034, 0.0131, 0.0032, in as many steps (docs/validation/sod_u_issue15.md).
+    rho_dense / rho_thin (8 here) gives every particle one mass where n / 8 is whole (n = 400),
+    the classic set-up: its thin half is 8 times coarser, and the shock that runs into it is as
+    wide as its spacing. At the default 450 particles, t = 0.2: L1 rho 0.0032, u 0.0086, p 0.0028
+    in 357 steps against one mass's 0.0034, 0.0131, 0.0032 in 382
+    (docs/validation/sod_u_issue15.md).
     Summation density (eq. (3)), Monaghan (1992) artificial viscosity with its heating in eq. (7).
     Compare with the exact solution :func:`taisph.scenes.reference.sod_exact`.
     ``av_form`` (eq. (27) or (63)) and ``conduction`` (alpha_u of eq. (64), 0: off) select the
@@ -75,10 +84,10 @@ def sod_shock_tube(*, dim: int = 1, n: int = 375, rho_left: float = 1.0, p_left:
     if spacing_ratio is None:
         spacing_ratio = sod_spacing_ratio(rho_left=rho_left, p_left=p_left, rho_right=rho_right,
                                           p_right=p_right, gamma=gamma)
-    if not (isinstance(spacing_ratio, (int, float)) and not isinstance(spacing_ratio, bool)
-            and math.isfinite(spacing_ratio) and 1.0 <= spacing_ratio <= n):
-        raise bad("spacing_ratio", spacing_ratio,
-                  f"a number from 1 to n = {n} (the thin half's spacing over the dense half's)")
+    if not (is_number(spacing_ratio) and math.isfinite(spacing_ratio) and 1 <= spacing_ratio <= n):
+        raise bad("spacing_ratio", spacing_ratio, f"a number from 1 to n (here {n}, the dense "
+                  "half's particles): the thin half's spacing over the dense half's")
+    spacing_ratio = float(spacing_ratio)
     L = float(half_length)
     dense = max(rho_left, rho_right)
     n_dense, n_thin = n, max(1, int(round(n / spacing_ratio)))
@@ -91,7 +100,7 @@ def sod_shock_tube(*, dim: int = 1, n: int = 375, rho_left: float = 1.0, p_left:
               density="summation", radvary=True, alpha=float(alpha), av_alpha=av_alpha,
               av_beta=av_beta, av_form=av_form, conduction=conduction, t_end=t_end,
               description="Sod (1978) shock tube, periodic doubled tube, "
-                          f"thin half {float(spacing_ratio):.3g} times coarser")
+                          f"thin half's spacing {spacing_ratio:.3g} times the dense half's")
     # each half a lattice of its own spacing: m = rho dx, rad = dx / 2 (eq. (8) in 1-D)
     for x, dx, rho, p, label in ((x_left, dx_left, rho_left, p_left, "left state"),
                                  (x_right, dx_right, rho_right, p_right, "right state")):

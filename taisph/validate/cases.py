@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import TaisphError
+from ..errors import TaisphError, bad
 from ..scene import FLUID, volume_coefficient
 from .. import references
 from . import exact, metrics, reference
@@ -77,8 +77,6 @@ class Case:
         if name == DEFAULT:
             return Variant({}, "the case's own scheme (the scene's defaults)")
         if name not in self.variants:
-            from ..errors import bad
-
             raise bad("variant", f"{self.name}:{name}",
                       f"one of {', '.join(f'{self.name}:{v}' for v in [DEFAULT, *self.variants])}")
         return self.variants[name]
@@ -572,7 +570,8 @@ class Sod(Case):
                "shock_err": "|x_shock - exact|, shock where p crosses (p* + p_R)/2",
                "contact_err": "|x_contact - exact|, where rho crosses (rho*_L + rho*_R)/2",
                "interface_err": "|x_interface - exact contact|, x_interface midway between the "
-                                "last left-state and the first right-state particle",
+                                "last left-state particle's right edge and the first right-state "
+                                "particle's left edge (x -+ m / (2 rho))",
                "energy_drift": "|E(t) - E(0)| / E(0), E = sum m (e + v^2/2)"}
     reference = "exact Riemann solution (Toro 2009, ch. 4)"
     x_label, y_label = "x", "rho"
@@ -596,15 +595,21 @@ class Sod(Case):
         """N = 2 L / dx particles for any ``spacing_ratio`` r (the scene's own by default): n =
         N / (1 + 1 / r) of them in the dense half."""
         from ..scenes.gas import sod_spacing_ratio
+        from ..values import is_number
 
         kw = {k: v for k, v in params.items() if k in ("rho_left", "p_left", "rho_right", "p_right",
                                                           "gamma", "half_length")}
         kw.update({k: v for k, v in (keywords or {}).items() if k in kw or k == "spacing_ratio"})
         ratio = kw.pop("spacing_ratio", None)
-        length = 2.0 * float(kw.pop("half_length"))
+        half = kw.pop("half_length")
+        if not (is_number(half) and math.isfinite(half) and 0 < half < 1e6):
+            raise bad("half_length", half, "a positive, finite length")
         if ratio is None:
-            ratio = sod_spacing_ratio(**kw)
-        return {"n": max(16, int(round(length / dx / (1 + 1 / float(ratio)))))}
+            ratio = sod_spacing_ratio(**kw)  # checks the states
+        if not (is_number(ratio) and math.isfinite(ratio) and ratio >= 1):
+            raise bad("spacing_ratio", ratio, "a number >= 1 (the thin half's spacing over the "
+                      "dense half's)")
+        return {"n": max(16, int(round(2.0 * float(half) / dx / (1 + 1 / float(ratio)))))}
 
     def observe(self, sim):
         s = sim.snapshot()
@@ -635,7 +640,7 @@ class Sod(Case):
         lo = max(-self.window, x_init.min() + 1.1 * left.sound_speed(gamma) * sim.t + 0.02)
         hi = min(self.window, x_init.max() - 1.1 * right.sound_speed(gamma) * sim.t - 0.02)
         win = (x > lo) & (x < hi)
-        # particle "length" as weight (the spacing varies 8:1 across the contact)
+        # particle "length" as weight (the spacing differs across the contact and the waves)
         w = np.gradient(x)[win]
         st = ex["star"]
         out = {"rho_l1": metrics.l1(rho[win] - ex["rho"][win], w),
@@ -649,11 +654,17 @@ class Sod(Case):
         out["contact_err"] = abs(_last_crossing(x[csearch], rho[csearch],
                                                 0.5 * (st.rho_left + st.rho_right)) - ex["contact"])
         # the Lagrangian interface: where the particles that started left meet those that started
-        # right (with unequal masses the density's crossing lies up to half a spacing from it)
+        # right (with unequal masses the density's crossing lies up to half a spacing from it),
+        # each particle reaching half its own extent m / rho beyond its centre
         xl, sl = s["x"][:, 0], s0["x"][:, 0] < x0  # snapshots are in id order
         near = np.abs(xl - ex["contact"]) < 0.1
-        out["interface_err"] = (abs(0.5 * (xl[near & sl].max() + xl[near & ~sl].min()) - ex["contact"])
-                                if (near & sl).any() and (near & ~sl).any() else float("nan"))
+        if (near & sl).any() and (near & ~sl).any():
+            half = 0.5 * s["m"] / s["rho"]
+            i = np.flatnonzero(near & sl)[np.argmax(xl[near & sl])]
+            j = np.flatnonzero(near & ~sl)[np.argmin(xl[near & ~sl])]
+            out["interface_err"] = abs(0.5 * ((xl[i] + half[i]) + (xl[j] - half[j])) - ex["contact"])
+        else:
+            out["interface_err"] = float("nan")
         e0, e1 = samples[0]["energy"], samples[-1]["energy"]
         out["energy_drift"] = abs(e1 - e0) / abs(e0)
         xx = np.linspace(lo, hi, 400)
