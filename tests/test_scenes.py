@@ -46,6 +46,8 @@ def test_every_new_scene_is_listed(capsys):
     ("sod_shock_tube", dict(spacing_ratio=float("nan")), "spacing_ratio"),
     ("sod_shock_tube", dict(spacing_ratio=True), "spacing_ratio"),
     ("sod_shock_tube", dict(n=100, spacing_ratio=101), "spacing_ratio"),
+    ("sod_shock_tube", dict(n=100, particles=450), "n"),
+    ("sod_shock_tube", dict(particles=10), "particles"),
     ("elliptical_drop", dict(dx=0.6), "dx"), ("elliptical_drop", dict(c0=-1), "c0"),
     ("mixed_radius_rest", dict(dx=0.03), "dx"), ("mixed_radius_rest", dict(dim=1), "dim"),
     ("drop_impact", dict(dim=1), "dim"), ("drop_impact", dict(gap=0.0), "gap"),

@@ -11,6 +11,19 @@ from ..scene import Scene
 from ..values import is_number
 
 
+def _check_positive(**values) -> None:
+    for name, v in values.items():
+        if not (is_number(v) and math.isfinite(v) and v > 0):
+            raise bad(name, v, "a positive, finite number")
+
+
+def _check_states(rho_left, p_left, rho_right, p_right, gamma) -> None:
+    """The two gas states of a tube: positive, finite densities and pressures, gamma > 1."""
+    _check_positive(rho_left=rho_left, p_left=p_left, rho_right=rho_right, p_right=p_right)
+    if not (is_number(gamma) and math.isfinite(gamma) and gamma > 1):
+        raise bad("gamma", gamma, "> 1 for an ideal gas")
+
+
 def sod_spacing_ratio(*, rho_left: float = 1.0, p_left: float = 1.0, rho_right: float = 0.125,
                       p_right: float = 0.1, gamma: float = 1.4) -> float:
     """The thin half's lattice spacing over the dense half's that makes the two equal once the
@@ -18,12 +31,7 @@ def sod_spacing_ratio(*, rho_left: float = 1.0, p_left: float = 1.0, rho_right: 
     of its side, so the ratio is (rho_dense / rho*_dense) / (rho_thin / rho*_thin), 4.98 for
     Sod's states. At least 1: where the shock runs into the dense half (its pressure the lower)
     the ratio would be below 1, and 1 (one spacing) is taken."""
-    for name, v in (("rho_left", rho_left), ("p_left", p_left), ("rho_right", rho_right),
-                    ("p_right", p_right)):
-        if not (is_number(v) and math.isfinite(v) and v > 0):
-            raise bad(name, v, "a positive, finite number")
-    if not (is_number(gamma) and math.isfinite(gamma) and gamma > 1):
-        raise bad("gamma", gamma, "> 1 for an ideal gas")
+    _check_states(rho_left, p_left, rho_right, p_right, gamma)
     star = references.riemann_star(references.GasState(float(rho_left), 0.0, float(p_left)),
                                    references.GasState(float(rho_right), 0.0, float(p_right)),
                                    float(gamma))
@@ -32,7 +40,8 @@ def sod_spacing_ratio(*, rho_left: float = 1.0, p_left: float = 1.0, rho_right: 
     return max(1.0, float(ratio))
 
 
-def sod_shock_tube(*, dim: int = 1, n: int = 375, rho_left: float = 1.0, p_left: float = 1.0,
+def sod_shock_tube(*, dim: int = 1, n: int | None = None, particles: int | None = None,
+                   rho_left: float = 1.0, p_left: float = 1.0,
                    rho_right: float = 0.125, p_right: float = 0.1, gamma: float = 1.4,
                    half_length: float = 1.0, spacing_ratio: float | None = None, alpha: float = 2.0,
                    av_alpha: float = 0.5, av_beta: float = 0.5, av_form: str = "monaghan1992",
@@ -43,8 +52,9 @@ def sod_shock_tube(*, dim: int = 1, n: int = 375, rho_left: float = 1.0, p_left:
     Walls are not used with the ideal gas: the tube is a periodic box [-half_length,
     half_length) holding the left state in its left half and the right state in its right half,
     so a mirror-image Riemann problem starts at x = +-half_length; with the default 1.0 its waves
-    stay outside [-0.5, 0.5] until t = 0.2. ``n`` particles fill the dense half and
-    n / ``spacing_ratio`` the thin half, each half a lattice with m = rho dx (eq. (8) in 1-D:
+    stay outside [-0.5, 0.5] until t = 0.2. ``n`` particles (default 375) fill the dense half
+    and n / ``spacing_ratio`` the thin half (``particles``: the total instead, n = particles /
+    (1 + 1 / spacing_ratio); 450 by default), each half a lattice with m = rho dx (eq. (8) in 1-D:
     rad = dx / 2); each radius then follows its density (``radvary``): h = alpha m / (2 rho).
     ``spacing_ratio`` None, the default, is :func:`sod_spacing_ratio`: the ratio at which both
     halves have one spacing once the waves have passed them (4.98 for these states; the masses
@@ -72,18 +82,26 @@ def sod_shock_tube(*, dim: int = 1, n: int = 375, rho_left: float = 1.0, p_left:
     """
     if dim != 1 or isinstance(dim, bool):
         raise bad("dim", dim, "1 (the shock tube is 1-D)")
-    if isinstance(n, bool) or not isinstance(n, int) or n < 16:
-        raise bad("n", n, "an integer >= 16 (particles in the dense half)")
-    n = int(n)
-    for name, v in (("rho_left", rho_left), ("p_left", p_left), ("rho_right", rho_right),
-                    ("p_right", p_right), ("half_length", half_length), ("alpha", alpha)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise bad(name, v, "a positive, finite number")
-    if isinstance(gamma, bool) or not (isinstance(gamma, (int, float)) and gamma > 1):
-        raise bad("gamma", gamma, "> 1 for an ideal gas")
+    _check_states(rho_left, p_left, rho_right, p_right, gamma)
+    _check_positive(half_length=half_length, alpha=alpha)
     if spacing_ratio is None:
         spacing_ratio = sod_spacing_ratio(rho_left=rho_left, p_left=p_left, rho_right=rho_right,
                                           p_right=p_right, gamma=gamma)
+    if not (is_number(spacing_ratio) and math.isfinite(spacing_ratio) and spacing_ratio >= 1):
+        raise bad("spacing_ratio", spacing_ratio, "a number >= 1 (the thin half's spacing over "
+                  "the dense half's)")
+    if particles is not None:
+        if n is not None:
+            raise bad("n", n, f"left out when particles={particles!r} is given (n is the dense "
+                      "half's count, particles the total; taisph validate sets particles)")
+        if isinstance(particles, bool) or not isinstance(particles, int) or particles < 17:
+            raise bad("particles", particles, "an integer >= 17 (the tube's particles)")
+        n = max(16, int(round(particles / (1 + 1 / float(spacing_ratio)))))
+    elif n is None:
+        n = 375
+    if isinstance(n, bool) or not isinstance(n, int) or n < 16:
+        raise bad("n", n, "an integer >= 16 (particles in the dense half)")
+    n = int(n)
     if not (is_number(spacing_ratio) and math.isfinite(spacing_ratio) and 1 <= spacing_ratio <= n):
         raise bad("spacing_ratio", spacing_ratio, f"a number from 1 to n (here {n}, the dense "
                   "half's particles): the thin half's spacing over the dense half's")

@@ -93,14 +93,13 @@ class Case:
         kw.update(extra)
         if "dim" in params:
             kw.setdefault("dim", self.dim)
-        kw.update(self.resolution_kwargs(params, dx, kw))
+        kw.update(self.resolution_kwargs(params, dx))
         if kernel is not None:
             kw["kernel"] = kernel
         return scenes.get(self.scene, **kw)
 
-    def resolution_kwargs(self, params: dict, dx: float, keywords: dict | None = None) -> dict:
-        """Map a spacing onto the scene's own resolution keyword (dx, or a particle count);
-        ``keywords``: the scene keywords chosen so far (a variant's)."""
+    def resolution_kwargs(self, params: dict, dx: float) -> dict:
+        """Map a spacing onto the scene's own resolution keyword (dx, or a particle count)."""
         if "dx" in params:
             return {"dx": dx}
         for key in ("n", "ny", "nx", "n_side", "resolution", "n_particles"):
@@ -591,25 +590,10 @@ class Sod(Case):
                              "light particle at the contact is squeezed and halves the time step"),
     }
 
-    def resolution_kwargs(self, params: dict, dx: float, keywords: dict | None = None) -> dict:
-        """N = 2 L / dx particles for any ``spacing_ratio`` r (the scene's own by default): n =
-        N / (1 + 1 / r) of them in the dense half."""
-        from ..scenes.gas import sod_spacing_ratio
-        from ..values import is_number
-
-        kw = {k: v for k, v in params.items() if k in ("rho_left", "p_left", "rho_right", "p_right",
-                                                          "gamma", "half_length")}
-        kw.update({k: v for k, v in (keywords or {}).items() if k in kw or k == "spacing_ratio"})
-        ratio = kw.pop("spacing_ratio", None)
-        half = kw.pop("half_length")
-        if not (is_number(half) and math.isfinite(half) and 0 < half < 1e6):
-            raise bad("half_length", half, "a positive, finite length")
-        if ratio is None:
-            ratio = sod_spacing_ratio(**kw)  # checks the states
-        if not (is_number(ratio) and math.isfinite(ratio) and ratio >= 1):
-            raise bad("spacing_ratio", ratio, "a number >= 1 (the thin half's spacing over the "
-                      "dense half's)")
-        return {"n": max(16, int(round(2.0 * float(half) / dx / (1 + 1 / float(ratio)))))}
+    def resolution_kwargs(self, params: dict, dx: float) -> dict:
+        """The tube's particle count N = 2 / dx (its length at the default half length 1); the
+        scene splits them between its halves for any ``spacing_ratio``."""
+        return {"particles": max(17, int(round(2.0 / dx)))}
 
     def observe(self, sim):
         s = sim.snapshot()
